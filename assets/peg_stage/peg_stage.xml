@@ -1,0 +1,111 @@
+<!--
+  3-axis Cartesian peg-in-hole stage ("3018 CNC" class gantry), primitives only.
+  Numbers: ../shared/reference/kinematics.md section 6.
+  Frame: world z = 0 is the top surface of the hole plate; stage z = 0 puts the peg tip there.
+  The hole plate is a mocap body so that its (random) placement is part of the physics state.
+  Rendering: offsamples=0 and a 1024 shadow map (~38 ms per 480x640 frame on CPU instead of ~95).
+-->
+<mujoco model="peg_stage">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic"/>
+  <visual>
+    <quality offsamples="0" shadowsize="1024"/>
+    <global offwidth="640" offheight="480"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.4 0.4 0.4" specular="0 0 0"/>
+  </visual>
+
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.80" rgb2="0.68 0.68 0.66" width="256" height="256" mark="edge" markrgb="0.5 0.5 0.5"/>
+    <material name="floor" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+    <material name="alu" rgba="0.72 0.74 0.78 1"/>
+    <material name="dark" rgba="0.18 0.19 0.22 1"/>
+    <material name="carriage_x" rgba="0.85 0.35 0.25 1"/>
+    <material name="carriage_y" rgba="0.30 0.65 0.35 1"/>
+    <material name="carriage_z" rgba="0.25 0.45 0.85 1"/>
+    <material name="steel" rgba="0.85 0.85 0.88 1" specular="0.8" shininess="0.8"/>
+    <material name="plate" rgba="0.95 0.75 0.30 1"/>
+  </asset>
+
+  <default>
+    <default class="visual">
+      <geom contype="0" conaffinity="0" group="1"/>
+    </default>
+    <default class="hole">
+      <geom contype="1" conaffinity="1" condim="4" friction="0.5 0.005 0.0001" material="plate"/>
+    </default>
+    <default class="axis">
+      <joint type="slide" damping="5" armature="0.01" frictionloss="0.5"/>
+    </default>
+  </default>
+
+  <worldbody>
+    <light name="key" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.7 0.7 0.7" castshadow="true"/>
+    <light name="fill" pos="-0.3 0.2 0.5" dir="0.5 -0.3 -0.8" diffuse="0.25 0.25 0.25" castshadow="false"/>
+    <geom name="floor" type="plane" size="0.5 0.5 0.01" pos="0 0 -0.025" material="floor" contype="0" conaffinity="0"/>
+
+    <!-- static gantry: two uprights and a cross beam carrying the X rail -->
+    <geom name="upright_l" class="visual" type="box" size="0.015 0.03 0.085" pos="-0.12 0.10 0.06" material="alu"/>
+    <geom name="upright_r" class="visual" type="box" size="0.015 0.03 0.085" pos="0.12 0.10 0.06" material="alu"/>
+    <geom name="beam" class="visual" type="box" size="0.135 0.02 0.015" pos="0 0.10 0.16" material="alu"/>
+    <geom name="x_rail" class="visual" type="cylinder" size="0.005 0.12" pos="0 0.078 0.15" euler="0 1.5708 0" material="steel"/>
+
+    <camera name="front" pos="0.1843 -0.3192 0.2581" xyaxes="0.8660 0.5000 0 -0.2868 0.4967 0.8192" fovy="43"/>
+    <camera name="top" pos="0 0 0.33" xyaxes="1 0 0 0 1 0" fovy="43"/>
+
+    <!-- X carriage (1.5 kg) rides the beam; Y carriage (0.8 kg) hangs from it; Z carriage (0.3 kg) + peg (0.02 kg) -->
+    <body name="carriage_x" pos="0 0.075 0.15">
+      <joint name="x" class="axis" axis="1 0 0" range="-0.06 0.06"/>
+      <inertial pos="0 0 0" mass="1.5" diaginertia="0.002 0.002 0.002"/>
+      <geom class="visual" type="box" size="0.03 0.012 0.025" material="carriage_x"/>
+      <geom class="visual" type="cylinder" size="0.004 0.075" pos="0 -0.04 -0.01" euler="1.5708 0 0" material="steel"/>
+      <body name="carriage_y" pos="0 -0.075 -0.01">
+        <joint name="y" class="axis" axis="0 1 0" range="-0.06 0.06"/>
+        <inertial pos="0 0 0" mass="0.8" diaginertia="0.001 0.001 0.001"/>
+        <geom class="visual" type="box" size="0.022 0.022 0.012" material="carriage_y"/>
+        <body name="carriage_z" pos="0 0 0" gravcomp="1">
+          <joint name="z" class="axis" axis="0 0 1" range="-0.02 0.08"/>
+          <inertial pos="0 0 -0.04" mass="0.3" diaginertia="0.0005 0.0005 0.0002"/>
+          <geom class="visual" type="box" size="0.014 0.014 0.03" pos="0 0 -0.04" material="carriage_z"/>
+          <geom class="visual" type="cylinder" size="0.009 0.015" pos="0 0 -0.085" material="dark"/>
+          <body name="peg" pos="0 0 -0.12" gravcomp="1">
+            <geom name="peg" type="cylinder" size="0.005 0.02" mass="0.02" material="steel" condim="4" friction="0.5 0.005 0.0001"/>
+            <site name="peg_tip" pos="0 0 -0.02" size="0.001" rgba="1 0 0 1" group="3"/>
+          </body>
+        </body>
+      </body>
+    </body>
+
+    <!-- hole plate: 60 x 60 x 25 mm block with a 12.5 mm bore, 20 mm deep (ring of 16 boxes), floor below -->
+    <body name="hole_plate" mocap="true" pos="0 0 0">
+      <site name="hole_top" pos="0 0 0" size="0.001" rgba="0 1 0 1" group="3"/>
+      <geom name="plate_n" class="hole" type="box" size="0.030 0.01125 0.0125" pos="0 0.01875 -0.0125"/>
+      <geom name="plate_s" class="hole" type="box" size="0.030 0.01125 0.0125" pos="0 -0.01875 -0.0125"/>
+      <geom name="plate_e" class="hole" type="box" size="0.01125 0.00750 0.0125" pos="0.01875 0 -0.0125"/>
+      <geom name="plate_w" class="hole" type="box" size="0.01125 0.00750 0.0125" pos="-0.01875 0 -0.0125"/>
+      <geom name="hole_floor" class="hole" type="cylinder" size="0.0088 0.0025" pos="0 0 -0.0225" rgba="0.4 0.3 0.1 1"/>
+        <geom name="ring_00" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.007500 0.000000 -0.0100" euler="0 0 0.000000"/>
+        <geom name="ring_01" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.006929 0.002870 -0.0100" euler="0 0 0.392699"/>
+        <geom name="ring_02" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.005303 0.005303 -0.0100" euler="0 0 0.785398"/>
+        <geom name="ring_03" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.002870 0.006929 -0.0100" euler="0 0 1.178097"/>
+        <geom name="ring_04" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.000000 0.007500 -0.0100" euler="0 0 1.570796"/>
+        <geom name="ring_05" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.002870 0.006929 -0.0100" euler="0 0 1.963495"/>
+        <geom name="ring_06" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.005303 0.005303 -0.0100" euler="0 0 2.356194"/>
+        <geom name="ring_07" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.006929 0.002870 -0.0100" euler="0 0 2.748894"/>
+        <geom name="ring_08" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.007500 0.000000 -0.0100" euler="0 0 3.141593"/>
+        <geom name="ring_09" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.006929 -0.002870 -0.0100" euler="0 0 3.534292"/>
+        <geom name="ring_10" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.005303 -0.005303 -0.0100" euler="0 0 3.926991"/>
+        <geom name="ring_11" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.002870 -0.006929 -0.0100" euler="0 0 4.319690"/>
+        <geom name="ring_12" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.000000 -0.007500 -0.0100" euler="0 0 4.712389"/>
+        <geom name="ring_13" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.002870 -0.006929 -0.0100" euler="0 0 5.105088"/>
+        <geom name="ring_14" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.005303 -0.005303 -0.0100" euler="0 0 5.497787"/>
+        <geom name="ring_15" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.006929 -0.002870 -0.0100" euler="0 0 5.890486"/>
+    </body>
+  </worldbody>
+
+  <!-- kp 20000 N/m, kv = 2 sqrt(kp m) per axis (critically damped), +-50 N -->
+  <actuator>
+    <position name="x" joint="x" kp="20000" kv="458" forcerange="-50 50" ctrlrange="-0.06 0.06"/>
+    <position name="y" joint="y" kp="20000" kv="299" forcerange="-50 50" ctrlrange="-0.06 0.06"/>
+    <position name="z" joint="z" kp="20000" kv="160" forcerange="-50 50" ctrlrange="-0.02 0.08"/>
+  </actuator>
+</mujoco>

@@ -1,0 +1,236 @@
+"""Base class of every mujoco-datagen task: seeding, stepping, observations, physics state.
+
+A task subclass names its scene and control rate and fills in a handful of hooks
+(`_make_action_space`, `_apply_action`, `_initialize_episode`, `agent_pos`,
+`environment_state`, `_evaluate`, `task_state`). Everything else — observation types,
+rendering only when pixels are asked for, exact state save/restore — lives here once.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+import assets
+from envs.rendering import CameraRenderer, apply_image_quality
+
+OBS_TYPES = (
+    "state",
+    "pixels",
+    "pixels_agent_pos",
+    "environment_state_agent_pos",
+    "pixels_depth_agent_pos",
+)
+MODES = ("fixed", "random")
+#: Exact save/restore: time, qpos, qvel, act, warm start, ctrl, applied forces, mocap poses.
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+class MujocoTaskEnv(gym.Env):
+    """A Gymnasium task over one compiled MuJoCo model (``self.model`` / ``self.data``)."""
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    #: Asset file of the scene, e.g. ``"peg_stage/peg_stage.xml"``.
+    scene_xml: str = ""
+    #: Seconds between two actions; ``n_substeps = control_dt / timestep``.
+    control_dt: float = 0.1
+    default_cameras: tuple[str, ...] = ()
+    default_image_size: tuple[int, int] = (480, 640)
+    #: End the episode (``terminated``) as soon as the task succeeds, as gym-aloha / gym-pusht do.
+    terminate_on_success: bool = True
+
+    def __init__(
+        self,
+        obs_type: str = "pixels_agent_pos",
+        camera_names: Sequence[str] | None = None,
+        image_size: Sequence[int] | None = None,
+        render_mode: str | None = None,
+        mode: str = "random",
+        image_quality: str = "scene",
+    ) -> None:
+        if obs_type not in OBS_TYPES:
+            raise ValueError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.obs_type = obs_type
+        self.mode = mode
+        self.render_mode = render_mode
+        self.image_size = tuple(int(v) for v in (image_size or self.default_image_size))
+        if len(self.image_size) != 2 or min(self.image_size) < 1:
+            raise ValueError(f"image_size must be (height, width), got {image_size!r}")
+
+        self.model = self._build_model()
+        apply_image_quality(self.model, image_quality)
+        self.data = mujoco.MjData(self.model)
+        self.n_substeps = max(1, round(self.control_dt / self.model.opt.timestep))
+        self.camera_names = tuple(camera_names if camera_names is not None else self.default_cameras)
+        unknown = [c for c in self.camera_names if c not in self.available_cameras()]
+        if unknown:
+            raise ValueError(f"unknown camera(s) {unknown}; this scene has {list(self.available_cameras())}")
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt)}
+        self._renderer: CameraRenderer | None = None
+        self._state_buffer = np.empty(mujoco.mj_stateSize(self.model, STATE_SPEC))
+        self._setup_task()
+
+        self.action_space = self._make_action_space()
+        mujoco.mj_forward(self.model, self.data)
+        self.observation_space = self._make_observation_space()
+
+    # ------------------------------------------------------------------ hooks
+    def _build_model(self) -> mujoco.MjModel:
+        """Compile the scene; override to compose it with MjSpec."""
+        return mujoco.MjModel.from_xml_path(str(assets.path(self.scene_xml)))
+
+    def _setup_task(self) -> None:
+        """Look up ids (joints, sites, bodies) once the model exists; before spaces are built."""
+
+    def _make_action_space(self) -> spaces.Space:
+        raise NotImplementedError
+
+    def _apply_action(self, action: Any) -> None:
+        """Turn one action into actuator controls (``self.data.ctrl``)."""
+        raise NotImplementedError
+
+    def _initialize_episode(self, rng: np.random.Generator) -> None:
+        """Place robot and objects for a new episode (``self.mode`` says fixed or random)."""
+        raise NotImplementedError
+
+    def agent_pos(self) -> np.ndarray:
+        """Proprioception (float32)."""
+        raise NotImplementedError
+
+    def environment_state(self) -> np.ndarray:
+        """Object and goal poses (float32)."""
+        raise NotImplementedError
+
+    def _evaluate(self) -> tuple[float, bool]:
+        """(reward, success) of the current state."""
+        raise NotImplementedError
+
+    def task_state(self) -> dict[str, Any]:
+        """Privileged state for experts and checks (poses, contacts, targets)."""
+        raise NotImplementedError
+
+    def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of ``agent_pos``; unbounded unless a task knows better."""
+        n = self.agent_pos().shape[0]
+        return np.full(n, -np.inf, np.float32), np.full(n, np.inf, np.float32)
+
+    # ------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode; the seed alone determines it."""
+        super().reset(seed=seed)
+        mujoco.mj_resetData(self.model, self.data)
+        self._initialize_episode(self.np_random)
+        mujoco.mj_forward(self.model, self.data)
+        return self._observation(), self._info(success=False)
+
+    def step(self, action: Any):
+        """Apply one action for ``n_substeps`` physics steps."""
+        self._apply_action(action)
+        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        reward, success = self._evaluate()
+        terminated = bool(success and self.terminate_on_success)
+        return self._observation(), float(reward), terminated, False, self._info(success)
+
+    def render(self) -> np.ndarray | None:
+        """RGB frame of the first camera (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            return None
+        camera = (self.camera_names or self.available_cameras())[0]
+        return self.renderer.rgb(self.data, camera, self.image_size)
+
+    def close(self) -> None:
+        """Release rendering contexts."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------ physics state
+    def get_physics_state(self) -> np.ndarray:
+        """Exact simulator state (``mj_getState`` with ``mjSTATE_INTEGRATION``), float64."""
+        mujoco.mj_getState(self.model, self.data, self._state_buffer, STATE_SPEC)
+        return self._state_buffer.copy()
+
+    def set_physics_state(self, state: np.ndarray) -> None:
+        """Restore a state from :meth:`get_physics_state` and recompute derived quantities."""
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != self._state_buffer.shape:
+            raise ValueError(f"physics state must have shape {self._state_buffer.shape}, got {state.shape}")
+        mujoco.mj_setState(self.model, self.data, state, STATE_SPEC)
+        mujoco.mj_forward(self.model, self.data)
+
+    # ------------------------------------------------------- observations
+    @property
+    def renderer(self) -> CameraRenderer:
+        """The lazily created camera renderer."""
+        if self._renderer is None:
+            self._renderer = CameraRenderer(self.model)
+        return self._renderer
+
+    def available_cameras(self) -> tuple[str, ...]:
+        """Names of every camera in the scene."""
+        return tuple(self.model.camera(i).name for i in range(self.model.ncam))
+
+    def render_cameras(self, depth: bool = False) -> dict[str, np.ndarray]:
+        """Images of every configured camera (RGB, or depth in metres)."""
+        render = self.renderer.depth if depth else self.renderer.rgb
+        return {cam: render(self.data, cam, self.image_size) for cam in self.camera_names}
+
+    def state_vector(self) -> np.ndarray:
+        """The ``state`` observation: ``agent_pos`` then ``environment_state``."""
+        return np.concatenate([self.agent_pos(), self.environment_state()]).astype(np.float32)
+
+    def _needs_pixels(self) -> bool:
+        return self.obs_type.startswith("pixels")
+
+    def _observation(self) -> Any:
+        if self.obs_type == "state":
+            return self.state_vector()
+        obs: dict[str, Any] = {}
+        if self._needs_pixels():
+            obs["pixels"] = self.render_cameras()
+        if self.obs_type == "pixels_depth_agent_pos":
+            obs["depth"] = self.render_cameras(depth=True)
+        if self.obs_type == "environment_state_agent_pos":
+            obs["environment_state"] = self.environment_state()
+        if self.obs_type != "pixels":
+            obs["agent_pos"] = self.agent_pos()
+        return obs
+
+    def _make_observation_space(self) -> spaces.Space:
+        low, high = self._agent_pos_bounds()
+        agent = spaces.Box(low, high, dtype=np.float32)
+        n_env = self.environment_state().shape[0]
+        env_state = spaces.Box(-np.inf, np.inf, shape=(n_env,), dtype=np.float32)
+        if self.obs_type == "state":
+            return spaces.Box(
+                np.concatenate([low, env_state.low]), np.concatenate([high, env_state.high]), dtype=np.float32
+            )
+        h, w = self.image_size
+        parts: dict[str, spaces.Space] = {}
+        if self._needs_pixels():
+            if not self.camera_names:
+                raise ValueError(f"obs_type {self.obs_type!r} needs at least one camera")
+            parts["pixels"] = spaces.Dict(
+                {c: spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8) for c in self.camera_names}
+            )
+        if self.obs_type == "pixels_depth_agent_pos":
+            parts["depth"] = spaces.Dict(
+                {c: spaces.Box(0, np.inf, shape=(h, w), dtype=np.float32) for c in self.camera_names}
+            )
+        if self.obs_type == "environment_state_agent_pos":
+            parts["environment_state"] = env_state
+        if self.obs_type != "pixels":
+            parts["agent_pos"] = agent
+        return spaces.Dict(parts)
+
+    def _info(self, success: bool) -> dict[str, Any]:
+        return {"is_success": bool(success)}

@@ -1,0 +1,146 @@
+"""3-axis Cartesian peg-in-hole stage with discrete 1.5 mm moves (``datagen/PegStage-v0``).
+
+Action: ``MultiDiscrete([3, 3, 3])``, per axis class 0/1/2 = move -1/0/+1 lattice step of
+``STEP_M`` on the stage's *target* position. The target lives on an integer lattice and is
+never rebased on the measured position, so drift cannot accumulate. ``action_to_class`` /
+``class_to_action`` map to and from the 27-class index (13 = no-op).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from envs.base import MujocoTaskEnv
+
+STEP_M = 0.0015  # one lattice step per axis per action
+N_CLASSES = 27
+NOOP_CLASS = 13
+HOLE_RADIUS_M = 0.00625
+PEG_RADIUS_M = 0.005
+LATERAL_TOLERANCE_M = HOLE_RADIUS_M - PEG_RADIUS_M  # 1.25 mm radial clearance
+SUCCESS_DEPTH_M = 0.015  # peg tip this far below the hole's top surface
+START_XY_STEPS = 20  # peg starts up to +-20 steps (30 mm) from the origin per axis
+START_Z_STEPS = (20, 30)  # and 30-45 mm above the hole top
+RANDOM_HOLE_XY_M = 0.015  # random mode: hole centre uniform in +-15 mm, off the lattice
+MAX_STEPS = 100
+
+
+def action_to_class(action: np.ndarray) -> int:
+    """Per-axis classes (each 0, 1, 2) -> 27-class index ``9 cx + 3 cy + cz``."""
+    cx, cy, cz = (int(v) for v in np.asarray(action).reshape(3))
+    return 9 * cx + 3 * cy + cz
+
+
+def class_to_action(index: int) -> np.ndarray:
+    """27-class index -> per-axis classes (each 0, 1, 2)."""
+    if not 0 <= int(index) < N_CLASSES:
+        raise ValueError(f"class index must be in [0, {N_CLASSES}), got {index}")
+    return np.array([index // 9, (index // 3) % 3, index % 3], dtype=np.int64)
+
+
+def moves_to_action(moves: np.ndarray) -> np.ndarray:
+    """Per-axis moves in {-1, 0, +1} -> per-axis classes {0, 1, 2}."""
+    return np.asarray(moves, dtype=np.int64) + 1
+
+
+class PegStageEnv(MujocoTaskEnv):
+    """Insert a 10 mm peg into a 12.5 mm hole by discrete Cartesian moves."""
+
+    scene_xml = "peg_stage/peg_stage.xml"
+    control_dt = 0.1  # 10 Hz, 50 substeps of 2 ms
+    default_cameras = ("front",)
+    default_image_size = (480, 640)
+
+    def _setup_task(self) -> None:
+        self._joint_qpos = np.array([self.model.joint(n).qposadr[0] for n in ("x", "y", "z")])
+        self._lattice_target = np.zeros(3, dtype=np.int64)  # stage target in lattice steps
+        self._tip_site = self.model.site("peg_tip").id
+        self._hole_site = self.model.site("hole_top").id
+        self._hole_mocap = self.model.body("hole_plate").mocapid[0]
+        self._peg_geom = self.model.geom("peg").id
+        self._hole_body = self.model.body("hole_plate").id
+        self._ctrl_low = self.model.actuator_ctrlrange[:, 0].copy()
+        self._ctrl_high = self.model.actuator_ctrlrange[:, 1].copy()
+
+    def _make_action_space(self) -> spaces.Space:
+        return spaces.MultiDiscrete([3, 3, 3])
+
+    def _apply_action(self, action: Any) -> None:
+        classes = np.asarray(action, dtype=np.int64).reshape(3)
+        if np.any((classes < 0) | (classes > 2)):
+            raise ValueError(f"peg-stage action classes must be 0, 1 or 2 per axis, got {classes}")
+        target = self._lattice_target + classes - 1
+        # Clip on the lattice so the target stays a whole number of steps inside the travel.
+        low = np.ceil(self._ctrl_low / STEP_M).astype(np.int64)
+        high = np.floor(self._ctrl_high / STEP_M).astype(np.int64)
+        self._lattice_target = np.clip(target, low, high)
+        self.data.ctrl[:] = self._lattice_target * STEP_M
+
+    def _initialize_episode(self, rng: np.random.Generator) -> None:
+        hole_xy = np.zeros(2)
+        if self.mode == "random":
+            hole_xy = rng.uniform(-RANDOM_HOLE_XY_M, RANDOM_HOLE_XY_M, size=2)
+        self.data.mocap_pos[self._hole_mocap] = [hole_xy[0], hole_xy[1], 0.0]
+        xy = rng.integers(-START_XY_STEPS, START_XY_STEPS + 1, size=2)
+        z = rng.integers(START_Z_STEPS[0], START_Z_STEPS[1] + 1)
+        self._lattice_target = np.array([xy[0], xy[1], z], dtype=np.int64)
+        self.data.qpos[self._joint_qpos] = self._lattice_target * STEP_M
+        self.data.ctrl[:] = self._lattice_target * STEP_M
+
+    def set_physics_state(self, state: np.ndarray) -> None:
+        """Restore a state; the lattice target is recovered from the stored ``ctrl``."""
+        super().set_physics_state(state)
+        self._lattice_target = np.rint(self.data.ctrl / STEP_M).astype(np.int64)
+
+    # ------------------------------------------------------------ readings
+    def agent_pos(self) -> np.ndarray:
+        """Stage x, y, z (m)."""
+        return self.data.qpos[self._joint_qpos].astype(np.float32)
+
+    def environment_state(self) -> np.ndarray:
+        """Hole centre at the plate's top surface (m)."""
+        return self.data.site_xpos[self._hole_site].astype(np.float32)
+
+    def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        ranges = self.model.jnt_range[[self.model.joint(n).id for n in ("x", "y", "z")]]
+        return ranges[:, 0].astype(np.float32), ranges[:, 1].astype(np.float32)
+
+    def _peg_hole_contact(self) -> bool:
+        for contact in self.data.contact[: self.data.ncon]:
+            geoms = (contact.geom1, contact.geom2)
+            if self._peg_geom in geoms:
+                other = geoms[1] if geoms[0] == self._peg_geom else geoms[0]
+                if self.model.geom_bodyid[other] == self._hole_body:
+                    return True
+        return False
+
+    def task_state(self) -> dict[str, Any]:
+        """Tip and hole positions, lattice target, lateral error, depth, contact."""
+        tip = self.data.site_xpos[self._tip_site].copy()
+        hole = self.data.site_xpos[self._hole_site].copy()
+        return {
+            "tip_pos": tip,
+            "hole_pos": hole,
+            "stage_pos": self.data.qpos[self._joint_qpos].copy(),
+            "target_steps": self._lattice_target.copy(),
+            "target_pos": self._lattice_target * STEP_M,
+            "lateral_error": float(np.linalg.norm(tip[:2] - hole[:2])),
+            "depth": float(hole[2] - tip[2]),
+            "contact": self._peg_hole_contact(),
+        }
+
+    def _evaluate(self) -> tuple[float, bool]:
+        """Stages: 1 aligned above the hole, 2 partly in, 3 inserted to depth (success)."""
+        state = self.task_state()
+        aligned = state["lateral_error"] < LATERAL_TOLERANCE_M
+        if not aligned:
+            return 0.0, False
+        if state["depth"] >= SUCCESS_DEPTH_M:
+            return 3.0, True
+        if state["depth"] > 0.0:
+            return 2.0, False
+        return 1.0, False

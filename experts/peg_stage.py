@@ -1,0 +1,56 @@
+"""Peg-stage expert: discrete visual-servo policy (align x, y on the lattice, descend, recover on jam)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from envs.peg_stage import STEP_M, moves_to_action
+
+CLEARANCE_M = 0.003  # tip this far above the hole top before moving sideways
+JAM_LAG_M = 0.003  # commanded z ahead of the measured z by this much = jammed
+BACKOFF_STEPS = 4  # lattice steps to rise after a jam before re-aligning
+
+
+class PegStageExpert:
+    """Align the peg over the hole, descend, and back off / re-align when it jams."""
+
+    def __init__(self) -> None:
+        self._env: gym.Env | None = None
+        self._backoff_left = 0
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        """Bind to ``env``; the policy is deterministic so the seed is unused."""
+        self._env = env
+        self._backoff_left = 0
+
+    def act(self, obs: Any) -> np.ndarray:
+        """Per-axis classes for the current state."""
+        state = self._env.unwrapped.task_state()
+        moves = np.zeros(3, dtype=np.int64)
+        xy_error = state["hole_pos"][:2] - state["target_pos"][:2]
+        # Move an axis only while that brings the lattice target strictly closer to the hole.
+        misaligned = np.abs(xy_error) > STEP_M / 2
+        tip_height = state["tip_pos"][2] - state["hole_pos"][2]
+
+        if self._backoff_left > 0:
+            self._backoff_left -= 1
+            moves[2] = 1
+        elif misaligned.any():
+            if tip_height < CLEARANCE_M:
+                moves[2] = 1  # never slide sideways with the tip inside or on the plate
+            else:
+                moves[:2] = np.where(misaligned, np.sign(xy_error), 0)
+        elif self._jammed(state):
+            self._backoff_left = BACKOFF_STEPS - 1
+            moves[2] = 1
+        else:
+            moves[2] = -1
+        return moves_to_action(moves)
+
+    @staticmethod
+    def _jammed(state: dict[str, Any]) -> bool:
+        lag = state["stage_pos"][2] - state["target_pos"][2]
+        return bool(state["contact"] and lag > JAM_LAG_M)
