@@ -20,6 +20,11 @@ from gymnasium.envs.registration import register, registry  # noqa: E402
 #: gym id -> (entry point, max episode steps)
 ENV_SPECS: dict[str, tuple[str, int]] = {
     "datagen/PegStage-v0": ("envs.peg_stage:PegStageEnv", 100),
+    "datagen/AlohaInsertion-v0": ("envs.aloha:AlohaInsertionEnv", 400),
+    "datagen/AlohaTransferCube-v0": ("envs.aloha:AlohaTransferCubeEnv", 400),
+    "datagen/Lite6Grasp-v0": ("envs.lite6:Lite6GraspEnv", 150),
+    "datagen/Lite6Lift-v0": ("envs.lite6:Lite6LiftEnv", 150),
+    "datagen/PushT-v0": ("envs.pusht:PushTEnv", 300),
 }
 
 
