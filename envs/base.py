@@ -118,6 +118,10 @@ class MujocoTaskEnv(gym.Env):
         """Privileged state for experts and checks (poses, contacts, targets)."""
         raise NotImplementedError
 
+    def _simulate(self) -> None:
+        """Advance the physics by one control period; override to act between substeps."""
+        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+
     def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of ``agent_pos``; unbounded unless a task knows better."""
         n = self.agent_pos().shape[0]
@@ -135,7 +139,7 @@ class MujocoTaskEnv(gym.Env):
     def step(self, action: Any):
         """Apply one action for ``n_substeps`` physics steps."""
         self._apply_action(action)
-        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        self._simulate()
         reward, success = self._evaluate()
         terminated = bool(success and self.terminate_on_success)
         return self._observation(), float(reward), terminated, False, self._info(success)
