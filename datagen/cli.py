@@ -1,0 +1,224 @@
+"""The ``datagen`` command line: list, run, info, verify (and view / video)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from datagen.errors import ConfigError, DatagenError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Scripted-expert data factory for MuJoCo imitation-learning tasks.",
+)
+out_console = Console()
+err_console = Console(stderr=True)
+
+
+def parse_cameras(text: Optional[str], default: tuple[str, ...]) -> tuple[str, ...]:
+    """``"top,angle"`` -> ("top", "angle"); ``"none"`` -> (); None -> the task's default."""
+    if text is None:
+        return default
+    if text.strip().lower() == "none":
+        return ()
+    cameras = tuple(c.strip() for c in text.split(",") if c.strip())
+    if not cameras:
+        raise ConfigError("--cameras needs camera names separated by commas, or 'none'")
+    return cameras
+
+
+def parse_image_size(text: Optional[str]) -> Optional[tuple[int, int]]:
+    """``"480x640"`` (height x width) -> (480, 640)."""
+    if text is None:
+        return None
+    try:
+        height, width = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"--image-size must look like HEIGHTxWIDTH (e.g. 480x640), got {text!r}") from None
+    if height < 1 or width < 1:
+        raise ConfigError(f"--image-size must be positive, got {text!r}")
+    return height, width
+
+
+@app.command("list")
+def list_tasks() -> None:
+    """List the tasks with robot, action/observation shapes, fps and cameras."""
+    from datagen.tasks import TASKS
+
+    table = Table(title="mujoco-datagen tasks")
+    for column in ("task", "gym id", "robot / scene", "action", "agent_pos", "env state", "fps", "steps", "cameras"):
+        table.add_column(column)
+    for spec in TASKS.values():
+        try:
+            env = spec.make_env(obs_type="environment_state_agent_pos")
+        except Exception as exc:  # keep listing the others; say why this one is unavailable
+            table.add_row(spec.name, spec.env_id, spec.robot, f"unavailable: {exc}", "", "", "", "", "")
+            continue
+        base = env.unwrapped
+        table.add_row(
+            spec.name, spec.env_id, spec.robot, _space_shape(env.action_space),
+            str(base.agent_pos().shape[0]), str(base.environment_state().shape[0]),
+            str(base.metadata["render_fps"]), str(env.spec.max_episode_steps),
+            ", ".join(f"[b]{c}[/b]" if c in spec.default_cameras else c for c in base.available_cameras()),
+        )
+        env.close()
+    out_console.print(table)
+    out_console.print("Default cameras in bold.")
+
+
+def _space_shape(space) -> str:
+    from gymnasium import spaces
+
+    if isinstance(space, spaces.MultiDiscrete):
+        return f"MultiDiscrete{list(space.nvec)}"
+    return f"Box{tuple(space.shape)}"
+
+
+@app.command()
+def run(
+    task: str = typer.Option(..., "--task", "-t", help="Task name (see `datagen list`)."),
+    n: int = typer.Option(10, "--n", "-n", help="Verified episodes to store."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output store (default data/<task>.zarr)."),
+    seed: int = typer.Option(0, "--seed", help="Base seed: attempt k uses seed + k."),
+    workers: int = typer.Option(1, "--workers", "-w", help="Worker processes."),
+    backend: str = typer.Option("local", "--backend", help="local or ray."),
+    cameras: Optional[str] = typer.Option(None, "--cameras", help="Comma-separated cameras, or 'none' (state only)."),
+    image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH, e.g. 480x640."),
+    mode: str = typer.Option("random", "--mode", help="Initial states: random or fixed."),
+    noise: float = typer.Option(0.0, "--noise", help="Execution noise sigma (action units); clean labels kept."),
+    depth: bool = typer.Option(False, "--depth", help="Also store depth images (metres)."),
+    image_quality: str = typer.Option("scene", "--image-quality", help="scene, fast (no shadows) or high (4x MSAA)."),
+    zarr_format: int = typer.Option(3, "--zarr-format", help="3 (default) or 2 for readers pinned to zarr<3."),
+    resume: bool = typer.Option(False, "--resume", help="Continue an existing store up to N episodes."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
+    max_attempts: Optional[int] = typer.Option(None, "--max-attempts", help="Give up after this many attempts (default 10 N + 20)."),
+) -> None:
+    """Generate N open-loop-verified expert episodes into a zarr store."""
+    from datagen.attempt import GenerationConfig
+    from datagen.factory import generate, prepare_output
+    from datagen.tasks import get_task
+
+    spec = get_task(task)
+    if n < 1:
+        raise ConfigError(f"--n must be at least 1, got {n}")
+    env_kwargs = {"mode": mode, "image_quality": image_quality}
+    size = parse_image_size(image_size)
+    if size is not None:
+        env_kwargs["image_size"] = list(size)
+    config = GenerationConfig(
+        task=spec.name, env_kwargs=env_kwargs, cameras=parse_cameras(cameras, spec.default_cameras),
+        depth=depth, noise=noise, base_seed=seed,
+    )
+    out = out or Path("data") / f"{spec.name}.zarr"
+    store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format)
+    progress = Progress(
+        TextColumn(f"[bold]{spec.name}[/bold]"), BarColumn(), TextColumn("{task.completed}/{task.total} verified"),
+        TextColumn("{task.fields[attempted]} attempted"), TextColumn("yield {task.fields[yield_pct]:.0f}%"),
+        TextColumn("{task.fields[rate]:.1f} eps/min"), TimeElapsedColumn(), TimeRemainingColumn(),
+        console=err_console,
+    )
+    with progress:
+        bar = progress.add_task("run", total=n, attempted=0, yield_pct=0.0, rate=0.0)
+
+        def show(result, summary) -> None:
+            progress.update(bar, completed=summary.total_episodes, attempted=summary.attempted,
+                            yield_pct=100 * summary.yield_rate, rate=summary.episodes_per_minute)
+
+        summary = generate(config, store, n, workers=workers, backend=backend,
+                           max_attempts=max_attempts, on_result=show)
+    _print_summary(summary, n)
+    if summary.interrupted:
+        err_console.print(f"interrupted: {summary.total_episodes} episodes are safe in {out}; continue with --resume")
+        raise typer.Exit(130)
+    if summary.total_episodes < n:
+        err_console.print(f"stopped after {summary.attempted} attempts with {summary.total_episodes}/{n} episodes "
+                          "(raise --max-attempts or check the expert)")
+        raise typer.Exit(1)
+
+
+def _print_summary(summary, n: int) -> None:
+    table = Table(title=f"datagen run -> {summary.out}", show_header=False)
+    table.add_row("episodes in store", f"{summary.total_episodes} / {n}")
+    table.add_row("verified / attempted (this run)", f"{summary.verified} / {summary.attempted}")
+    table.add_row("yield", f"{100 * summary.yield_rate:.1f} %")
+    table.add_row("steps stored", str(summary.steps))
+    table.add_row("wall time", f"{summary.seconds:.1f} s")
+    table.add_row("episodes / minute", f"{summary.episodes_per_minute:.1f}")
+    for reason, count in summary.failures.most_common():
+        table.add_row("rejected", f"{count} x {reason}")
+    out_console.print(table)
+
+
+@app.command()
+def info(path: Path = typer.Argument(..., help="A datagen store.")) -> None:
+    """Episodes, steps, keys with shapes and dtypes, yield and size on disk."""
+    from datagen.store import EpisodeStore
+
+    store = EpisodeStore.open(path)
+    attrs = store.attrs
+    lengths = store.episode_lengths()
+    head = Table(title=str(path), show_header=False)
+    head.add_row("task", f"{attrs.get('task')} ({attrs.get('env_id')})")
+    head.add_row("zarr format", str(store.zarr_format))
+    head.add_row("episodes", str(store.n_episodes))
+    head.add_row("steps", f"{store.n_steps}" + (f" (length {lengths.min()}-{lengths.max()}, mean {lengths.mean():.1f})" if len(lengths) else ""))
+    attempts = attrs.get("attempts")
+    if attempts:
+        head.add_row("yield", f"{store.n_episodes}/{attempts} = {100 * store.n_episodes / attempts:.1f} %")
+    head.add_row("fps", str(attrs.get("fps")))
+    head.add_row("cameras", ", ".join(attrs.get("cameras", [])) or "none")
+    head.add_row("env kwargs", str(attrs.get("env_kwargs")))
+    head.add_row("expert / noise", f"{attrs.get('expert')} / {attrs.get('noise')}")
+    head.add_row("base seed", str(attrs.get("base_seed")))
+    head.add_row("size on disk", f"{store.size_bytes() / 2**20:.1f} MiB")
+    out_console.print(head)
+    keys = Table(title="data")
+    for column in ("key", "shape", "dtype", "chunks"):
+        keys.add_column(column)
+    for key in store.data_keys():
+        array = store.array(key)
+        keys.add_row(key, str((store.n_steps, *array.shape[1:])), str(array.dtype), str(array.chunks))
+    out_console.print(keys)
+
+
+@app.command()
+def verify(
+    path: Path = typer.Argument(..., help="A datagen store."),
+    episode: Optional[list[int]] = typer.Option(None, "--episode", "-e", help="Only these episodes (repeatable)."),
+    images: bool = typer.Option(False, "--images", help="Also re-render and compare the stored frames."),
+) -> None:
+    """Replay every stored episode from its seed and actions; exit 1 on any mismatch."""
+    from datagen.verify import verify_store
+
+    failures = []
+
+    def report(check) -> None:
+        if not check.ok:
+            failures.append(check)
+            err_console.print(f"episode {check.index} (seed {check.seed}): {check.reason}")
+
+    checks = verify_store(path, episode, images=images, on_check=report)
+    out_console.print(f"verified {len(checks) - len(failures)}/{len(checks)} episodes of {path}")
+    if failures:
+        raise typer.Exit(1)
+
+
+def main() -> None:
+    """Console entry point: user errors become one line on stderr and exit code 2."""
+    try:
+        app()
+    except DatagenError as exc:
+        print(f"datagen: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,170 @@
+"""``datagen run``: turn expert attempts into a store of verified episodes."""
+
+from __future__ import annotations
+
+import collections
+import datetime
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+from datagen.attempt import AttemptResult, GenerationConfig
+from datagen.errors import ConfigError, StoreError
+from datagen.store import EpisodeStore
+from datagen.tasks import get_task
+from datagen.workers import iter_attempts
+
+#: Root attributes that must agree for ``--resume`` to continue a store.
+RESUME_KEYS = ("task", "env_kwargs", "cameras", "depth", "noise", "base_seed")
+
+
+@dataclass
+class RunSummary:
+    """What one ``datagen run`` did."""
+
+    out: Path
+    verified: int = 0  # stored by this run
+    attempted: int = 0  # tried by this run
+    total_episodes: int = 0  # in the store afterwards
+    steps: int = 0
+    seconds: float = 0.0
+    failures: collections.Counter = field(default_factory=collections.Counter)
+    interrupted: bool = False
+
+    @property
+    def yield_rate(self) -> float:
+        """Verified / attempted in this run."""
+        return self.verified / self.attempted if self.attempted else 0.0
+
+    @property
+    def episodes_per_minute(self) -> float:
+        """Verified episodes per minute of wall time."""
+        return 60.0 * self.verified / self.seconds if self.seconds else 0.0
+
+
+def validate_config(config: GenerationConfig) -> dict[str, Any]:
+    """Check task, cameras and sizes by building the env once; returns its description."""
+    spec = get_task(config.task)
+    if config.noise < 0:
+        raise ConfigError(f"--noise must be >= 0, got {config.noise}")
+    try:
+        env = spec.make_env(obs_type="environment_state_agent_pos", camera_names=config.cameras, **config.env_kwargs)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    base = env.unwrapped
+    described = {
+        "fps": base.metadata["render_fps"],
+        "image_size": list(base.image_size),
+        "action_space": str(env.action_space),
+        "max_episode_steps": env.spec.max_episode_steps if env.spec else None,
+        "physics_state_size": int(base.get_physics_state().shape[0]),
+    }
+    env.close()
+    return described
+
+
+def store_attrs(config: GenerationConfig, described: dict[str, Any]) -> dict[str, Any]:
+    """Root attributes written when a store is created."""
+    spec = get_task(config.task)
+    versions = {pkg: _version(pkg) for pkg in ("mujoco-datagen", "mujoco", "mink", "numpy", "zarr", "gymnasium")}
+    return {
+        "task": config.task,
+        "env_id": spec.env_id,
+        "env_kwargs": config.env_kwargs,
+        "cameras": list(config.cameras),
+        "depth": config.depth,
+        "expert": spec.expert,
+        "noise": config.noise,
+        "base_seed": config.base_seed,
+        **described,
+        "versions": versions,
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def _version(package: str) -> str:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def open_output(config: GenerationConfig, out: Path, resume: bool, overwrite: bool, zarr_format: int,
+                described: dict[str, Any]) -> EpisodeStore:
+    """Create the output store, or reopen it for ``resume`` after checking it matches."""
+    if resume and overwrite:
+        raise ConfigError("--resume and --overwrite exclude each other")
+    if resume and out.exists():
+        store = EpisodeStore.open(out, mode="r+")
+        wanted = store_attrs(config, described)
+        for key in RESUME_KEYS:
+            if _normalise(store.attrs.get(key)) != _normalise(wanted[key]):
+                raise StoreError(f"cannot resume {out}: its {key} is {store.attrs.get(key)!r}, this run asks {wanted[key]!r}")
+        return store
+    if zarr_format not in (2, 3):
+        raise ConfigError(f"--zarr-format must be 2 or 3, got {zarr_format}")
+    return EpisodeStore.create(out, store_attrs(config, described), zarr_format=zarr_format, overwrite=overwrite)
+
+
+def _normalise(value: Any) -> Any:
+    # zarr attrs come back from JSON: tuples become lists.
+    if isinstance(value, (list, tuple)):
+        return [_normalise(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _normalise(v) for k, v in value.items()}
+    return value
+
+
+def prepare_output(config: GenerationConfig, out: Path, *, resume: bool = False, overwrite: bool = False,
+                   zarr_format: int = 3) -> EpisodeStore:
+    """Validate the settings, then create (or reopen for resume) the output store."""
+    return open_output(config, Path(out), resume, overwrite, zarr_format, validate_config(config))
+
+
+def generate(
+    config: GenerationConfig,
+    store: EpisodeStore,
+    n: int,
+    *,
+    workers: int = 1,
+    backend: str = "local",
+    max_attempts: int | None = None,
+    on_result: Callable[[AttemptResult, RunSummary], None] | None = None,
+) -> RunSummary:
+    """Fill ``store`` up to ``n`` verified episodes (the first verified attempts in attempt order)."""
+    if n < 1:
+        raise ConfigError(f"--n must be at least 1, got {n}")
+    summary = RunSummary(out=store.path, total_episodes=store.n_episodes)
+    if store.n_episodes >= n:
+        return summary
+    first = int(store.episode_meta("attempt")[-1]) + 1 if store.n_episodes else 0
+    budget = max_attempts if max_attempts is not None else 10 * n + 20
+    start = time.perf_counter()
+    results = iter_attempts(config, first, workers=workers, backend=backend)
+    try:
+        for result in results:
+            summary.attempted += 1
+            if result.verified:
+                store.add_episode(result.data, {
+                    "seed": result.seed, "success": True,
+                    "return": result.episode_return, "attempt": result.attempt,
+                })
+                summary.verified += 1
+                summary.steps += result.n_steps
+            else:
+                summary.failures[result.reason] += 1
+            summary.total_episodes = store.n_episodes
+            summary.seconds = time.perf_counter() - start
+            if on_result is not None:
+                on_result(result, summary)
+            if store.n_episodes >= n or summary.attempted >= budget:
+                break
+    except KeyboardInterrupt:
+        summary.interrupted = True
+    finally:
+        results.close()
+        summary.seconds = time.perf_counter() - start
+        store.update_attrs({"attempts": first + summary.attempted})
+    return summary

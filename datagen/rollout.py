@@ -1,0 +1,130 @@
+"""Expert rollout (no rendering) and open-loop replay (rendering) of one episode."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+NOISE_SEED_TAG = 0xDA27  # separates the noise stream from the env's seed stream
+
+
+@dataclass
+class Rollout:
+    """What the expert did in one episode: recorded actions and the states they produced."""
+
+    seed: int
+    actions: np.ndarray  # (T, A) executed
+    expert_actions: np.ndarray  # (T, A) clean labels
+    physics_states: np.ndarray  # (T, S) state before each step
+    rewards: np.ndarray  # (T,)
+    success: bool
+
+
+@dataclass
+class Replay:
+    """An open-loop replay of recorded actions, with the observations a learner sees."""
+
+    physics_states: np.ndarray
+    rewards: np.ndarray
+    success: bool
+    agent_pos: np.ndarray
+    environment_state: np.ndarray
+    images: dict[str, np.ndarray] = field(default_factory=dict)
+    depth: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def action_dtype(space: spaces.Space) -> np.dtype:
+    """Storage dtype of an action space: float32 for boxes, int64 for discrete classes."""
+    return np.dtype(np.int64 if isinstance(space, (spaces.MultiDiscrete, spaces.Discrete)) else np.float32)
+
+
+def perturb(action: np.ndarray, space: spaces.Space, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """DART-style execution noise: Gaussian (sigma in action units) on a Box, clipped to its bounds;
+    on discrete classes each entry is resampled uniformly with probability ``sigma``."""
+    if sigma <= 0:
+        return action
+    if isinstance(space, spaces.Box):
+        noisy = action + rng.normal(0.0, sigma, size=action.shape)
+        return np.clip(noisy, space.low, space.high).astype(action.dtype)
+    if isinstance(space, spaces.MultiDiscrete):
+        resample = rng.random(action.shape) < sigma
+        random_classes = rng.integers(0, space.nvec)
+        return np.where(resample, random_classes, action).astype(action.dtype)
+    raise ValueError(f"noise is not supported for action space {space}")
+
+
+def run_expert(env: gym.Env, expert, seed: int, noise: float = 0.0) -> Rollout:
+    """Roll the expert out from ``reset(seed)`` until the episode ends."""
+    dtype = action_dtype(env.action_space)
+    noise_rng = np.random.default_rng([seed, NOISE_SEED_TAG])
+    obs, info = env.reset(seed=seed)
+    expert.reset(env, seed)
+    actions, labels, states, rewards = [], [], [], []
+    done = False
+    while not done:
+        states.append(env.unwrapped.get_physics_state())
+        label = np.asarray(expert.act(obs), dtype=dtype)
+        action = perturb(label, env.action_space, noise, noise_rng)
+        obs, reward, terminated, truncated, info = env.step(action)
+        actions.append(action)
+        labels.append(label)
+        rewards.append(reward)
+        done = terminated or truncated
+    return Rollout(
+        seed=seed,
+        actions=np.stack(actions),
+        expert_actions=np.stack(labels),
+        physics_states=np.stack(states),
+        rewards=np.asarray(rewards, dtype=np.float32),
+        success=bool(info["is_success"]),
+    )
+
+
+def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = False) -> Replay:
+    """Replay ``actions`` open loop from ``reset(seed)``, recording what a learner observes.
+
+    ``env`` renders its configured cameras (or none, for a state-only obs type)."""
+    base = env.unwrapped
+    env.reset(seed=seed)
+    states, rewards, agent, env_state = [], [], [], []
+    images: dict[str, list[np.ndarray]] = {cam: [] for cam in base.camera_names}
+    depths: dict[str, list[np.ndarray]] = {cam: [] for cam in base.camera_names} if depth else {}
+    info = {"is_success": False}
+    render = bool(base.camera_names)
+    for action in actions:
+        # Observations are those *before* the action, as a policy would see them.
+        states.append(base.get_physics_state())
+        agent.append(base.agent_pos())
+        env_state.append(base.environment_state())
+        if render:
+            for cam, frame in base.render_cameras().items():
+                images[cam].append(frame)
+        for cam, frame in (base.render_cameras(depth=True) if depth else {}).items():
+            depths[cam].append(frame)
+        _, reward, terminated, truncated, info = env.step(action)
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    return Replay(
+        physics_states=np.stack(states),
+        rewards=np.asarray(rewards, dtype=np.float32),
+        success=bool(info["is_success"]),
+        agent_pos=np.stack(agent).astype(np.float32),
+        environment_state=np.stack(env_state).astype(np.float32),
+        images={cam: np.stack(frames) for cam, frames in images.items()},
+        depth={cam: np.stack(frames) for cam, frames in depths.items()},
+    )
+
+
+def compare_states(expected: np.ndarray, actual: np.ndarray) -> str | None:
+    """None when two state sequences are identical, else why not."""
+    if expected.shape != actual.shape:
+        return f"replay ran {len(actual)} steps, the rollout {len(expected)}"
+    if np.array_equal(expected, actual):
+        return None
+    step = int(np.argmax(np.any(expected != actual, axis=1)))
+    diff = float(np.max(np.abs(expected - actual)))
+    return f"states diverge from step {step} (max abs difference {diff:.3g})"

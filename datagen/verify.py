@@ -1,0 +1,63 @@
+"""``datagen verify``: replay stored episodes from their seed and actions and compare."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from datagen.rollout import compare_states, replay_actions
+from datagen.store import EpisodeStore
+from datagen.tasks import get_task
+
+
+@dataclass
+class EpisodeCheck:
+    """Verification outcome of one stored episode."""
+
+    index: int
+    seed: int
+    ok: bool
+    reason: str = ""
+
+
+def verify_store(
+    path: Path,
+    episodes: Iterable[int] | None = None,
+    images: bool = False,
+    on_check: Callable[[EpisodeCheck], None] | None = None,
+) -> list[EpisodeCheck]:
+    """Replay each episode open loop; it passes when states, rewards and success match the store.
+
+    With ``images`` the stored camera frames are re-rendered and compared too (exact on the
+    machine that wrote them; GL drivers may differ elsewhere)."""
+    store = EpisodeStore.open(path)
+    attrs = store.attrs
+    spec = get_task(attrs["task"])
+    cameras = tuple(attrs["cameras"]) if images else ()
+    env = spec.make_env(obs_type="environment_state_agent_pos", camera_names=cameras, **attrs["env_kwargs"])
+    seeds = store.episode_meta("seed")
+    success = store.episode_meta("success")
+    checks = []
+    try:
+        for index in episodes if episodes is not None else range(store.n_episodes):
+            keys = ["action", "physics_state", "reward"] + [f"observation.images.{c}" for c in cameras]
+            stored = store.get_episode(index, keys)
+            replay = replay_actions(env, int(seeds[index]), stored["action"])
+            reason = compare_states(stored["physics_state"], replay.physics_states)
+            if reason is None and not np.array_equal(stored["reward"], replay.rewards):
+                reason = "rewards differ"
+            if reason is None and replay.success != bool(success[index]):
+                reason = f"replay success {replay.success}, stored {bool(success[index])}"
+            for cam in cameras:
+                if reason is None and not np.array_equal(stored[f"observation.images.{cam}"], replay.images[cam]):
+                    reason = f"camera {cam} frames differ"
+            check = EpisodeCheck(index, int(seeds[index]), reason is None, reason or "")
+            checks.append(check)
+            if on_check is not None:
+                on_check(check)
+    finally:
+        env.close()
+    return checks
