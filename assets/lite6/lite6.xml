@@ -1,0 +1,191 @@
+<!--
+  UFactory Lite6 (6-DOF) + Gripper Lite (pneumatic, two parallel fingers) picking a 28 mm cube.
+  Primitive geometry on the real kinematic chain; numbers from shared/reference/kinematics.md §1:
+  body offsets, joint axes/ranges and inertials as in mujoco_menagerie ufactory_lite6, position
+  servos kp 2000 / kv 200 with the menagerie force classes, wide fingers from gym_xarmlite6 boxes.
+
+  Frames: world z = 0 is the table top; the robot base sits on it at the origin, x forward.
+  Link geom coordinates are link-local; the comment on each link gives the world layout at q = 0
+  they were derived from (the arm folded: elbow above the shoulder, wrist back down at x 0.087).
+
+  Gripper: the real gripper is pressure driven, so the fingers carry a force actuator on a
+  tendon over both slides (gear 10 N, ctrl in {-1, 0, +1} = open / off / close), and a joint
+  equality (right = -left) keeps them symmetric, as the linkage inside the gripper does.
+  Finger damping 60 N s/m makes a full stroke take ~0.1 s, as a small pneumatic gripper (proposed). With ctrl 0 (no air) only
+  the 0.4 N frictionloss holds the fingers: they are free to be pushed.
+  Stroke 8.1 mm per finger: pad gap 22.2 mm closed, 38.4 mm open.
+-->
+<mujoco model="lite6_pick">
+  <compiler angle="radian" autolimits="true"/>
+  <!-- 1/480 s so that 16 substeps are exactly one 30 Hz control period.
+       Elliptic cone + impratio 10: 16x less creep of a held object than the defaults (grasp-stability.md §4).
+       Arm bodies use gravcomp: the real xArm controller compensates gravity, so a joint target is
+       reached without the few-mm sag a bare position servo would show. -->
+  <option timestep="0.0020833333333333333" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <visual>
+    <!-- offsamples 0 + 1024 shadow map: ~2.5x cheaper frames than the defaults (DESIGN.md §3),
+         still with the contact shadow that tells height on the 240x320 images. -->
+    <quality offsamples="0" shadowsize="1024"/>
+    <global offwidth="640" offheight="480"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0 0 0"/>
+  </visual>
+
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.62 0.70 0.80" rgb2="0.25 0.28 0.33" width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.55 0.55 0.55" rgb2="0.45 0.45 0.45" width="256" height="256"/>
+    <material name="floor" texture="grid" texrepeat="10 10"/>
+    <texture name="wood" type="2d" builtin="flat" rgb1="0.78 0.68 0.55" width="64" height="64"/>
+    <material name="table" texture="wood" rgba="0.78 0.68 0.55 1"/>
+    <material name="white" rgba="0.92 0.92 0.92 1"/>
+    <material name="silver" rgba="0.75 0.75 0.75 1"/>
+    <material name="dark" rgba="0.15 0.15 0.17 1"/>
+    <material name="black" rgba="0.08 0.08 0.08 1"/>
+    <material name="cube" rgba="0.85 0.15 0.12 1"/>
+  </asset>
+
+  <default>
+    <default class="lite6">
+      <joint axis="0 0 1" damping="1" armature="0.1"/>
+      <position kp="2000" kv="200"/>
+      <!-- arm geoms (contype 2, conaffinity 0) touch the table and the cube, never each other -->
+      <geom contype="2" conaffinity="0" material="white"/>
+      <default class="size1"><position forcerange="-50 50"/></default>
+      <default class="size2"><position forcerange="-32 32"/></default>
+      <default class="size3"><position forcerange="-20 20"/></default>
+      <default class="finger">
+        <joint type="slide" axis="0 1 0" frictionloss="0.4" damping="60" armature="0.01" solreflimit="0.005 1"/>
+        <geom contype="1" conaffinity="1" material="black" condim="1"/>
+        <!-- pads: condim 6 + torsional friction 0.05 stop a held object pivoting (grasp-stability.md §5.4) -->
+        <default class="pad">
+          <geom condim="6" friction="2 0.05 0.001" solimp="0.95 0.99 0.001"/>
+        </default>
+      </default>
+      <site size="0.004" rgba="1 0.5 0 0.6" group="4"/>
+    </default>
+  </default>
+
+  <worldbody>
+    <light name="sun" pos="0.3 -0.4 1.6" dir="-0.15 0.3 -1" diffuse="0.6 0.6 0.6" castshadow="true"/>
+    <geom name="floor" type="plane" size="2 2 0.05" pos="0 0 -0.74" material="floor" contype="0" conaffinity="0"/>
+    <!-- table 0.9 x 1.2 m, top at z = 0 -->
+    <geom name="table" type="box" size="0.45 0.6 0.02" pos="0.25 0 -0.02" material="table" contype="1" conaffinity="3"/>
+    <geom name="table_leg" type="box" size="0.35 0.5 0.35" pos="0.25 0 -0.39" rgba="0.5 0.45 0.38 1" contype="0" conaffinity="0"/>
+
+    <!-- third-person camera of gym_xarmlite6 (side_cam: 1.2 m in front, 25 deg down), D435 RGB fovy -->
+    <camera name="side" pos="1.2 0 0.4" quat="0.5610 0.4305 0.4305 0.5610" fovy="43.04"/>
+
+    <body name="link_base" childclass="lite6">
+      <inertial pos="-0.00829545 3.26357e-05 0.0631195" mass="1.65394" diaginertia="0.004 0.004 0.003"/>
+      <geom name="base" type="cylinder" size="0.06 0.095" pos="0 0 0.095"/>
+      <!-- link1 (world at q = 0): vertical turret z 0.19..0.2435 -->
+      <body name="link1" pos="0 0 0.2435" gravcomp="1">
+        <inertial pos="-0.00036 0.04195 -0.0025" quat="0.608059 0.792349 -0.0438707 0.0228718" mass="1.411"
+          diaginertia="0.00145276 0.00135275 0.000853355"/>
+        <joint name="joint1" range="-6.28319 6.28319"/>
+        <geom name="link1" type="cylinder" size="0.05 0.035" pos="0 0 -0.035"/>
+        <!-- link2: local x is the upper arm (world up at q = 0), local z = joint2 = world +y -->
+        <body name="link2" quat="-1 1 1 1" gravcomp="1">
+          <inertial pos="0.179 0 0.0584" quat="0.417561 0.571619 0.569585 0.417693" mass="1.34"
+            diaginertia="0.00560971 0.0052152 0.00122018"/>
+          <joint name="joint2" range="-2.61799 2.61799"/>
+          <geom name="shoulder" type="cylinder" size="0.05 0.055"/>
+          <geom name="upper_arm" type="capsule" size="0.04" fromto="0 0 0 0.2002 0 0"/>
+          <geom name="elbow" type="cylinder" size="0.045 0.05" pos="0.2002 0 0"/>
+          <!-- link3: elbow -> 0.087 forward, then down the first half of the forearm -->
+          <body name="link3" pos="0.2002 0 0" quat="-2.59734e-06 -0.707105 -0.707108 -2.59735e-06" gravcomp="1">
+            <inertial pos="0.072 -0.0357 -0.001" quat="0.128259 0.662963 -0.167256 0.71837" mass="0.953"
+              diaginertia="0.0018521 0.00175546 0.000703807"/>
+            <joint name="joint3" range="-0.061087 5.23599"/>
+            <geom name="elbow_link" type="capsule" size="0.035" fromto="0 0 0 0.087 0 0"/>
+            <geom name="forearm_upper" type="capsule" size="0.035" fromto="0.087 0 0 0.087 -0.11 0"/>
+            <!-- link4: origin at the wrist, local z along the forearm toward the wrist -->
+            <body name="link4" pos="0.087 -0.22761 0" quat="0.707105 0.707108 0 0" gravcomp="1">
+              <inertial pos="-0.002 -0.0285 -0.0813" quat="0.975248 0.22109 0.00203498 -0.00262178" mass="1.284"
+                diaginertia="0.00370503 0.00349091 0.00109586"/>
+              <joint name="joint4" range="-6.28319 6.28319"/>
+              <geom name="forearm_lower" type="capsule" size="0.032" fromto="0 0 -0.114 0 0 -0.03"/>
+              <!-- link5: local y toward the flange, local z = joint5 -->
+              <body name="link5" quat="1 1 0 0" gravcomp="1">
+                <inertial pos="0 0.01 0.0019" quat="0.71423 0.696388 -0.0531933 0.0456997" mass="0.804"
+                  diaginertia="0.000567553 0.000529266 0.000507681"/>
+                <joint name="joint5" range="-2.1642 2.1642"/>
+                <geom name="wrist" type="cylinder" size="0.035 0.04"/>
+                <geom name="wrist_out" type="cylinder" size="0.03 0.012" pos="0 0.045 0" quat="1 1 0 0"/>
+                <!-- link6: flange at the origin, local z out of the flange -->
+                <body name="link6" pos="0 0.0625 0" quat="1 -1 0 0" gravcomp="1">
+                  <inertial pos="0 -0.00194 -0.0102" quat="-0.0376023 0.704057 0.0446838 0.707738" mass="0.13"
+                    diaginertia="0.000148148 8.57757e-05 7.71412e-05"/>
+                  <joint name="joint6" range="-6.28319 6.28319"/>
+                  <geom name="flange" type="cylinder" size="0.03 0.004" pos="0 0 -0.004" material="silver"/>
+                  <site name="attachment_site" size="0.002"/>
+                  <!-- wrist camera: a D435-like RGB (fovy as gym_xarmlite6) on a bracket 7 cm behind the tool
+                       axis (toward the base at home), tilted 28 deg to look past the fingertips at the
+                       workspace. gym_xarmlite6 mounts it 10 cm ahead; from there it looks back at the robot. -->
+                  <camera name="wrist" pos="-0.07 0 0" xyaxes="0 1 0 0.881 0 -0.474" fovy="43.04"/>
+                  <body name="gripper_body" gravcomp="1">
+                    <inertial pos="0 0 0.026" mass="0.26" diaginertia="0.00016117 0.000118 0.00014455"/>
+                    <geom name="gripper_housing" type="box" size="0.018 0.028 0.026" pos="0 0 0.026"/>
+                    <!-- tool centre point: between the pad centres (0.0711 m below the flange) -->
+                    <site name="tcp" pos="0 0 0.0711"/>
+                    <!-- fingers: q = 0 is closed; left opens toward -y, right toward +y -->
+                    <body name="left_finger" pos="0 0 0.054">
+                      <inertial pos="0 -0.01 0.01" mass="0.024" diaginertia="1.961e-6 2.274e-6 1.238e-6"/>
+                      <joint name="left_finger" class="finger" range="-0.0081 0"/>
+                      <geom name="left_finger_base" class="finger" type="box" size="0.01 0.0035 0.0034" pos="0 -0.0146 0.0037"/>
+                      <geom name="left_pad" class="pad" type="box" size="0.01 0.0022 0.01" pos="0 -0.0133 0.0171"/>
+                    </body>
+                    <body name="right_finger" pos="0 0 0.054">
+                      <inertial pos="0 0.01 0.01" mass="0.024" diaginertia="1.961e-6 2.274e-6 1.238e-6"/>
+                      <joint name="right_finger" class="finger" range="0 0.0081"/>
+                      <geom name="right_finger_base" class="finger" type="box" size="0.01 0.0035 0.0034" pos="0 0.0146 0.0037"/>
+                      <geom name="right_pad" class="pad" type="box" size="0.01 0.0022 0.01" pos="0 0.0133 0.0171"/>
+                    </body>
+                  </body>
+                </body>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+
+    <!-- 28 mm cube, density 700 (15.4 g), as gym_xarmlite6 cube_pickup_large -->
+    <body name="cube" pos="0.25 0 0.014">
+      <freejoint name="cube"/>
+      <geom name="cube" type="box" size="0.014 0.014 0.014" density="700" material="cube"
+        condim="4" friction="2 0.005 0.0001" contype="1" conaffinity="3"/>
+    </body>
+  </worldbody>
+
+  <contact>
+    <!-- the finger bases can meet when closed on nothing: no finger-finger contact (kinematics.md §1.5) -->
+    <exclude body1="left_finger" body2="right_finger"/>
+  </contact>
+
+  <equality>
+    <joint name="finger_coupling" joint1="right_finger" joint2="left_finger" polycoef="0 -1 0 0 0" solref="0.005 1"/>
+  </equality>
+
+  <tendon>
+    <!-- the piston pushes both fingers alike: length = q_left - q_right, positive = closing -->
+    <fixed name="gripper">
+      <joint joint="left_finger" coef="1"/>
+      <joint joint="right_finger" coef="-1"/>
+    </fixed>
+  </tendon>
+
+  <actuator>
+    <position name="joint1" joint="joint1" class="size1" ctrlrange="-6.28319 6.28319"/>
+    <position name="joint2" joint="joint2" class="size1" ctrlrange="-2.61799 2.61799"/>
+    <position name="joint3" joint="joint3" class="size2" ctrlrange="-0.061087 5.23599"/>
+    <position name="joint4" joint="joint4" class="size2" ctrlrange="-6.28319 6.28319"/>
+    <position name="joint5" joint="joint5" class="size2" ctrlrange="-2.1642 2.1642"/>
+    <position name="joint6" joint="joint6" class="size3" ctrlrange="-6.28319 6.28319"/>
+    <!-- air: ctrl -1 open, 0 off, +1 close; positive force drives both fingers toward q = 0 (closed), 10 N each -->
+    <motor name="gripper" tendon="gripper" gear="10" ctrlrange="-1 1" forcerange="-10 10"/>
+  </actuator>
+
+  <keyframe>
+    <key name="home" qpos="0 0 1.57 0 1.57 0 -0.0081 0.0081 0.25 0 0.014 1 0 0 0" ctrl="0 0 1.57 0 1.57 0 -1"/>
+  </keyframe>
+</mujoco>
