@@ -19,7 +19,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     help="Scripted-expert data factory for MuJoCo imitation-learning tasks.",
 )
-out_console = Console()
+# Piped output gets a wide fixed width so tables are not folded into unreadable columns.
+out_console = Console(width=None if sys.stdout.isatty() else 200)
 err_console = Console(stderr=True)
 
 
@@ -87,37 +88,50 @@ def run(
     task: str = typer.Option(..., "--task", "-t", help="Task name (see `datagen list`)."),
     n: int = typer.Option(10, "--n", "-n", help="Verified episodes to store."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output store (default data/<task>.zarr)."),
-    seed: int = typer.Option(0, "--seed", help="Base seed: attempt k uses seed + k."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Base seed: attempt k uses seed + k (default 0)."),
     workers: int = typer.Option(1, "--workers", "-w", help="Worker processes."),
     backend: str = typer.Option("local", "--backend", help="local or ray."),
     cameras: Optional[str] = typer.Option(None, "--cameras", help="Comma-separated cameras, or 'none' (state only)."),
     image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH, e.g. 480x640."),
-    mode: str = typer.Option("random", "--mode", help="Initial states: random or fixed."),
-    noise: float = typer.Option(0.0, "--noise", help="Execution noise sigma (action units); clean labels kept."),
+    mode: Optional[str] = typer.Option(None, "--mode", help="Initial states: random (default) or fixed."),
+    noise: Optional[float] = typer.Option(None, "--noise", help="Execution noise sigma (action units); clean labels kept."),
     depth: bool = typer.Option(False, "--depth", help="Also store depth images (metres)."),
-    image_quality: str = typer.Option("scene", "--image-quality", help="scene, fast (no shadows) or high (4x MSAA)."),
+    image_quality: Optional[str] = typer.Option(None, "--image-quality", help="scene (default), fast (no shadows) or high (4x MSAA)."),
     zarr_format: int = typer.Option(3, "--zarr-format", help="3 (default) or 2 for readers pinned to zarr<3."),
     resume: bool = typer.Option(False, "--resume", help="Continue an existing store up to N episodes."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
     max_attempts: Optional[int] = typer.Option(None, "--max-attempts", help="Give up after this many attempts (default 10 N + 20)."),
 ) -> None:
-    """Generate N open-loop-verified expert episodes into a zarr store."""
+    """Generate N open-loop-verified expert episodes into a zarr store.
+
+    With --resume, settings not given on the command line are taken from the store."""
     from datagen.attempt import GenerationConfig
     from datagen.factory import generate, prepare_output
+    from datagen.store import EpisodeStore
     from datagen.tasks import get_task
 
     spec = get_task(task)
     if n < 1:
         raise ConfigError(f"--n must be at least 1, got {n}")
-    env_kwargs = {"mode": mode, "image_quality": image_quality}
+    out = out or Path("data") / f"{spec.name}.zarr"
+    stored = EpisodeStore.open(out).attrs if resume and out.exists() else {}
+    stored_kwargs = stored.get("env_kwargs", {})
+    env_kwargs = {
+        "mode": mode or stored_kwargs.get("mode", "random"),
+        "image_quality": image_quality or stored_kwargs.get("image_quality", "scene"),
+    }
     size = parse_image_size(image_size)
     if size is not None:
         env_kwargs["image_size"] = list(size)
+    elif "image_size" in stored_kwargs:
+        env_kwargs["image_size"] = stored_kwargs["image_size"]
     config = GenerationConfig(
-        task=spec.name, env_kwargs=env_kwargs, cameras=parse_cameras(cameras, spec.default_cameras),
-        depth=depth, noise=noise, base_seed=seed,
+        task=spec.name, env_kwargs=env_kwargs,
+        cameras=parse_cameras(cameras, tuple(stored.get("cameras", spec.default_cameras))),
+        depth=depth or bool(stored.get("depth", False)),
+        noise=noise if noise is not None else float(stored.get("noise", 0.0)),
+        base_seed=seed if seed is not None else int(stored.get("base_seed", 0)),
     )
-    out = out or Path("data") / f"{spec.name}.zarr"
     store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format)
     progress = Progress(
         TextColumn(f"[bold]{spec.name}[/bold]"), BarColumn(), TextColumn("{task.completed}/{task.total} verified"),

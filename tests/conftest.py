@@ -1,0 +1,37 @@
+"""Shared fixtures: the real CLI in a subprocess, and helpers to fingerprint stores."""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import envs  # noqa: F401  (sets MUJOCO_GL=egl when headless, registers ids)
+
+
+def run_cli(*args: str, cwd: Path | None = None, check: bool = False) -> subprocess.CompletedProcess:
+    """Run ``datagen ARGS`` in a fresh interpreter, as a user would."""
+    result = subprocess.run(
+        [sys.executable, "-m", "datagen", *args], cwd=cwd, capture_output=True, text=True, timeout=600
+    )
+    if check and result.returncode != 0:
+        raise AssertionError(f"datagen {' '.join(args)} failed ({result.returncode}):\n{result.stderr}")
+    return result
+
+
+def tree_digest(path: Path, skip: tuple[str, ...] = ()) -> dict[str, str]:
+    """sha256 of every file under ``path`` (relative names), skipping the given relative paths."""
+    return {
+        str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(path.rglob("*"))
+        if p.is_file() and str(p.relative_to(path)) not in skip
+    }
+
+
+@pytest.fixture
+def cli():
+    """The ``run_cli`` helper as a fixture."""
+    return run_cli
