@@ -1,0 +1,246 @@
+"""PushT in MuJoCo, interchangeable with gym-pusht (``datagen/PushT-v0``).
+
+Push a T block onto a fixed goal T with a round pusher. Geometry, goal, reward, observation
+layouts and reset ranges are gym-pusht's (``huggingface/gym-pusht``, pymunk); see
+``assets/pusht/pusht.xml`` for how its physics is mirrored.
+
+Units: observations and actions are in gym-pusht pixels (0..512, x right, y *down* the image,
+angles positive from +x towards +y); the simulation uses 1 px = 1 mm.
+
+Action: ``Box(0, 512, (2,))``, the pusher's target position; the pusher follows it with
+gym-pusht's critically damped PD law (kp 100, kv 20) for 10 substeps of 0.01 s.
+
+Observations (``obs_type``):
+
+- ``state``: ``[agent_x, agent_y, block_x, block_y, block_angle]``, block position = body origin
+  (middle of the crossbar's top edge), angle wrapped to [0, 2 pi), as gym-pusht.
+- ``environment_state_agent_pos``: ``environment_state`` = the T's 8 keypoints ``[x0, y0, ... x7, y7]``
+  in gym-pusht's order (crossbar corners, then stem corners), ``agent_pos`` = pusher xy.
+- ``pixels`` / ``pixels_agent_pos``: the ``top`` camera, 96 x 96 by default.
+
+Reward ``clip(coverage / 0.95, 0, 1)``; success (and termination) when coverage > 0.95, where
+coverage = area(T ∩ goal T) / area(T) with shapely polygons.
+
+Reset: ``mode="random"`` samples gym-pusht's ranges (agent in [50, 450)^2 integer px; block
+[100, 400)^2 integer px and angle ``2 pi N(0, 1) - pi``, placed the way gym-pusht places them,
+see :func:`from_gym_pusht_state`); ``mode="fixed"`` keeps the block at gym-pusht's initial pose
+(256, 300, 0) and samples only the agent. ``reset(options={"reset_to_state": s})`` starts from
+``s = [agent_x, agent_y, block_x, block_y, block_angle]`` in exactly the ``state`` observation's
+layout and meaning (true body-origin pose), so ``reset_to_state(obs)`` round-trips. gym-pusht's
+own ``reset_to_state`` applies the angle *after* the position (about the centre of gravity), so
+its numbers mean another pose; convert them with :func:`from_gym_pusht_state`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+import shapely
+from gymnasium import spaces
+from shapely.geometry import Polygon
+
+from envs.base import MujocoTaskEnv
+
+PX_TO_M = 1e-3  # 1 gym-pusht pixel = 1 mm of simulation
+WORKSPACE_PX = 512.0  # action and observation range [0, 512]
+AGENT_RADIUS_PX = 15.0
+#: Rectangles of the T in its body frame, (x_min, y_min, x_max, y_max) px.
+BAR_PX = (-60.0, 0.0, 60.0, 30.0)
+STEM_PX = (-15.0, 30.0, 15.0, 120.0)
+T_AREA_PX2 = 120.0 * 30.0 + 30.0 * 90.0  # 6300
+#: pymunk centre of gravity: mean of the two rectangle centroids (not area weighted).
+T_COG_PX = np.array([0.0, 45.0])
+T_MASS = 1.0
+T_MOMENT_PX2 = 3000.0  # gym-pusht's moment about the CoG (mass * px^2)
+#: The 8 keypoints of ``environment_state``, body frame, gym-pusht's vertex order.
+T_KEYPOINTS_PX = np.array(
+    [[-60, 30], [60, 30], [60, 0], [-60, 0], [-15, 30], [-15, 120], [15, 120], [15, 30]], dtype=np.float64
+)
+#: The T's outline, body frame, one loop (for the polygon and for planners).
+T_OUTLINE_PX = np.array(
+    [[-60, 0], [60, 0], [60, 30], [15, 30], [15, 120], [-15, 120], [-15, 30], [-60, 30]], dtype=np.float64
+)
+GOAL_POSE = np.array([256.0, 256.0, np.pi / 4])  # body origin x, y (px), angle (rad)
+SUCCESS_COVERAGE = 0.95
+AGENT_RESET_PX = (50, 450)  # randint range per axis
+BLOCK_RESET_PX = (100, 400)
+FIXED_BLOCK_POSE = np.array([256.0, 300.0, 0.0])  # gym-pusht's pose before its reset moves it
+PD_KP, PD_KV = 100.0, 20.0  # documentation of the scene's servo (per unit mass)
+
+
+def rotation(angle: float) -> np.ndarray:
+    """2x2 rotation matrix (positive angle turns +x towards +y, gym-pusht's sense)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def body_to_world(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Body-frame points (N, 2) px of a T at ``pose`` (x, y, angle) -> world px."""
+    return np.asarray(points) @ rotation(pose[2]).T + np.asarray(pose[:2])
+
+
+def t_polygon(pose: np.ndarray) -> Polygon:
+    """The T at ``pose`` (body origin x, y px, angle rad) as one shapely polygon."""
+    return Polygon(body_to_world(pose, T_OUTLINE_PX))
+
+
+def keypoints(pose: np.ndarray) -> np.ndarray:
+    """The (8, 2) gym-pusht keypoints of a T at ``pose``."""
+    return body_to_world(pose, T_KEYPOINTS_PX)
+
+
+def coverage(pose: np.ndarray, goal_pose: np.ndarray = GOAL_POSE) -> float:
+    """Fraction of the goal T covered by the T at ``pose``."""
+    goal = t_polygon(goal_pose)
+    return float(shapely.intersection(t_polygon(pose), goal).area / goal.area)
+
+
+def from_gym_pusht_state(state: np.ndarray) -> np.ndarray:
+    """gym-pusht ``reset_to_state`` numbers -> the pose they produce, in our ``state`` layout.
+
+    gym-pusht sets the block position at angle 0 and then the angle, which turns the T about its
+    centre of gravity, so the body origin ends up at ``p + cog - R(angle) cog``.
+    """
+    state = np.asarray(state, dtype=np.float64).reshape(5)
+    origin = state[2:4] + T_COG_PX - rotation(state[4]) @ T_COG_PX
+    return np.array([state[0], state[1], origin[0], origin[1], state[4]])
+
+
+class PushTEnv(MujocoTaskEnv):
+    """gym-pusht's PushT on MuJoCo: push the T onto the goal T (coverage > 95 %)."""
+
+    scene_xml = "pusht/pusht.xml"
+    control_dt = 0.1  # 10 Hz, 10 substeps of 0.01 s (gym-pusht's dt)
+    default_cameras = ("top",)
+    default_image_size = (96, 96)
+
+    # ------------------------------------------------------------ setup
+    def _setup_task(self) -> None:
+        joint = self.model.joint
+        self._block_qpos = np.array([joint(n).qposadr[0] for n in ("block_x", "block_y", "block_theta")])
+        self._block_dof = np.array([joint(n).dofadr[0] for n in ("block_x", "block_y", "block_theta")])
+        self._agent_qpos = np.array([joint(n).qposadr[0] for n in ("agent_x", "agent_y")])
+        self._agent_dof = np.array([joint(n).dofadr[0] for n in ("agent_x", "agent_y")])
+        self._goal_polygon = t_polygon(GOAL_POSE)
+        self._reset_to_state: np.ndarray | None = None
+        self._coverage = 0.0
+
+    def _make_action_space(self) -> spaces.Space:
+        return spaces.Box(0.0, WORKSPACE_PX, shape=(2,), dtype=np.float32)
+
+    def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(2, np.float32), np.full(2, WORKSPACE_PX, np.float32)
+
+    def _make_observation_space(self) -> spaces.Space:
+        if self.obs_type == "state":  # gym-pusht's bounds
+            high = np.array([WORKSPACE_PX] * 4 + [2 * np.pi], dtype=np.float32)
+            return spaces.Box(np.zeros(5, np.float32), high, dtype=np.float32)
+        space = super()._make_observation_space()
+        if "environment_state" in space.spaces:  # keypoints stay inside the walls, as gym-pusht bounds them
+            space.spaces["environment_state"] = spaces.Box(0.0, WORKSPACE_PX, shape=(16,), dtype=np.float32)
+        return space
+
+    # ------------------------------------------------------------ episode
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode from the seed, or from ``options["reset_to_state"]`` (see module doc)."""
+        state = (options or {}).get("reset_to_state")
+        self._reset_to_state = None if state is None else self._check_state(state)
+        return super().reset(seed=seed, options=options)
+
+    @staticmethod
+    def _check_state(state: Any) -> np.ndarray:
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (5,) or not np.all(np.isfinite(state)):
+            raise ValueError(
+                "reset_to_state must be 5 finite numbers [agent_x, agent_y, block_x, block_y, block_angle], "
+                f"got {state!r}"
+            )
+        return state
+
+    def _sample_state(self, rng: np.random.Generator) -> np.ndarray:
+        agent = rng.integers(*AGENT_RESET_PX, size=2).astype(np.float64)
+        if self.mode == "fixed":
+            return np.concatenate([agent, FIXED_BLOCK_POSE])
+        block = rng.integers(*BLOCK_RESET_PX, size=2).astype(np.float64)
+        angle = rng.standard_normal() * 2 * np.pi - np.pi
+        return from_gym_pusht_state(np.concatenate([agent, block, [angle]]))
+
+    def _initialize_episode(self, rng: np.random.Generator) -> None:
+        state = self._reset_to_state if self._reset_to_state is not None else self._sample_state(rng)
+        self.data.qpos[self._agent_qpos] = state[:2] * PX_TO_M
+        self.data.qpos[self._block_qpos] = [state[2] * PX_TO_M, state[3] * PX_TO_M, state[4]]
+        self.data.ctrl[:] = state[:2] * PX_TO_M  # pusher at rest on its target
+        # As gym-pusht, one 0.01 s physics step settles the new state (a pusher spawned
+        # overlapping the T pushes it out).
+        self._substep()
+        self._coverage = self.coverage()
+
+    # ------------------------------------------------------------ physics
+    def _apply_action(self, action: Any) -> None:
+        target = np.asarray(action, dtype=np.float64).reshape(2)
+        if not np.all(np.isfinite(target)):
+            raise ValueError(f"PushT action must be finite, got {target}")
+        self.data.ctrl[:] = np.clip(target, 0.0, WORKSPACE_PX) * PX_TO_M
+
+    def _substep(self) -> None:
+        # pymunk with space damping 0 drops all block velocity before every substep:
+        # the T moves only while the pusher pushes it.
+        self.data.qvel[self._block_dof] = 0.0
+        mujoco.mj_step(self.model, self.data)
+
+    def _simulate(self) -> None:
+        for _ in range(self.n_substeps):
+            self._substep()
+
+    # ------------------------------------------------------------ readings
+    def block_pose(self) -> np.ndarray:
+        """Block body origin x, y (px) and angle (rad, not wrapped)."""
+        q = self.data.qpos[self._block_qpos]
+        return np.array([q[0] / PX_TO_M, q[1] / PX_TO_M, q[2]])
+
+    def _agent_xy(self) -> np.ndarray:
+        return self.data.qpos[self._agent_qpos] / PX_TO_M
+
+    def agent_pos(self) -> np.ndarray:
+        """Pusher centre x, y (px)."""
+        return self._agent_xy().astype(np.float32)
+
+    def environment_state(self) -> np.ndarray:
+        """The T's 8 keypoints, flattened ``[x0, y0, ..., x7, y7]`` (px)."""
+        return keypoints(self.block_pose()).reshape(-1).astype(np.float32)
+
+    def state_vector(self) -> np.ndarray:
+        """gym-pusht's ``state``: agent x, y, block x, y (px), block angle in [0, 2 pi)."""
+        pose = self.block_pose()
+        angle = pose[2] % (2 * np.pi)
+        return np.array([*self._agent_xy(), pose[0], pose[1], angle], dtype=np.float32)
+
+    def coverage(self) -> float:
+        """Fraction of the goal T covered by the block now."""
+        block = t_polygon(self.block_pose())
+        return float(shapely.intersection(block, self._goal_polygon).area / self._goal_polygon.area)
+
+    def _evaluate(self) -> tuple[float, bool]:
+        self._coverage = self.coverage()
+        reward = float(np.clip(self._coverage / SUCCESS_COVERAGE, 0.0, 1.0))
+        return reward, self._coverage > SUCCESS_COVERAGE
+
+    def _info(self, success: bool) -> dict[str, Any]:
+        info = super()._info(success)
+        info["coverage"] = self._coverage  # of the latest reset or step, as gym-pusht's info
+        return info
+
+    def task_state(self) -> dict[str, Any]:
+        """Pusher position/velocity/target, block pose and CoG, goal pose, coverage (px, rad, s)."""
+        pose = self.block_pose()
+        return {
+            "agent_pos": self._agent_xy().copy(),
+            "agent_vel": self.data.qvel[self._agent_dof] / PX_TO_M,
+            "agent_target": self.data.ctrl[:2] / PX_TO_M,
+            "block_pose": pose,
+            "block_cog": body_to_world(pose, T_COG_PX[None])[0],
+            "goal_pose": GOAL_POSE.copy(),
+            "coverage": self.coverage(),
+        }
