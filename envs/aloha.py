@@ -1,0 +1,331 @@
+"""ALOHA bimanual tasks (two ViperX-300s arms): insertion and transfer-cube, as in ACT's sim.
+
+Action ``Box(14)``: per arm (left, then right) 6 joint position targets (rad, bounded by the
+joint limits) and one normalised gripper opening (0 closed, 1 open; ACT's normalisation of the
+finger position, clamped to the finger travel). ``agent_pos`` is the same layout, measured.
+Rewards are ACT's contact stages 0..4; ``info["is_success"]`` only at stage 4.
+
+The scene is composed with ``mujoco.MjSpec``: the task file (table, cameras, props) gets the one
+arm file attached twice, with prefixes ``left/`` and ``right/``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+import assets
+from envs.base import MujocoTaskEnv
+
+SIDES = ("left", "right")
+ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
+ARM_XML = "aloha/vx300s.xml"
+SCENE_XML = "aloha/scene.xml"  # table + cameras, no props (the experts' IK model uses it)
+#: ACT START_ARM_POSE per arm (rad); the gripper starts closed.
+START_ARM_POSE = np.array([0.0, -0.96, 1.16, 0.0, -0.3, 0.0])
+#: ACT PUPPET_GRIPPER_POSITION_OPEN / CLOSE (m of left-finger travel) define the 0..1 scale.
+GRIPPER_OPEN_M = 0.058
+GRIPPER_CLOSE_M = 0.01844
+FINGER_RANGE_M = (0.021, 0.057)  # the scale saturates at both ends of the finger travel (as in ACT)
+JOINT_BOUND_SLACK_RAD = 0.05  # soft joint limits can be overshot slightly; observation bounds allow it
+
+# Props (m); sizes must match assets/aloha/insertion.xml and transfer_cube.xml.
+BOX_HALF_M = 0.02
+PEG_HALF_M = np.array([0.06, 0.01, 0.01])
+SOCKET_HALF_M = np.array([0.06, 0.022, 0.022])  # outer
+SOCKET_CAVITY_HALF_M = np.array([0.06, 0.018, 0.018])  # inner opening, along the socket's x axis
+SOCKET_GEOMS = ("socket_bottom", "socket_top", "socket_left", "socket_right")
+# ACT spawn ranges (x range, y range); fixed mode uses their centres. Props rest on the table.
+BOX_SPAWN = ((0.0, 0.2), (0.4, 0.6))
+PEG_SPAWN = ((0.1, 0.2), (0.4, 0.6))
+SOCKET_SPAWN = ((-0.2, -0.1), (0.4, 0.6))
+
+
+def gripper_normalize(finger_m: np.ndarray | float) -> np.ndarray | float:
+    """Left-finger position (m) -> ACT's normalised opening (0 closed, 1 open)."""
+    return (finger_m - GRIPPER_CLOSE_M) / (GRIPPER_OPEN_M - GRIPPER_CLOSE_M)
+
+
+def gripper_unnormalize(opening: np.ndarray | float) -> np.ndarray | float:
+    """Normalised opening -> left-finger target (m), clamped to the finger travel."""
+    finger = GRIPPER_CLOSE_M + np.asarray(opening) * (GRIPPER_OPEN_M - GRIPPER_CLOSE_M)
+    return np.clip(finger, *FINGER_RANGE_M)
+
+
+def build_spec(task_xml: str = SCENE_XML) -> mujoco.MjSpec:
+    """The task scene with the ViperX arm attached at the ``left_base`` and ``right_base`` frames."""
+    scene = mujoco.MjSpec.from_file(str(assets.path(task_xml)))
+    scene.copy_during_attach = True  # one arm spec, attached (copied) twice
+    arm = mujoco.MjSpec.from_file(str(assets.path(ARM_XML)))
+    for side in SIDES:
+        scene.attach(arm, prefix=f"{side}/", frame=scene.frame(f"{side}_base"))
+        scene.camera(f"{side}/wrist").name = f"{side}_wrist"  # ACT's camera names
+    return scene
+
+
+def build_model(task_xml: str = SCENE_XML) -> mujoco.MjModel:
+    """Compiled bimanual scene (``SCENE_XML`` alone is the arms and table without props)."""
+    return build_spec(task_xml).compile()
+
+
+class AlohaEnv(MujocoTaskEnv):
+    """Shared bimanual ALOHA machinery: arms, grippers, action/observation layout, contacts."""
+
+    task_xml: str = SCENE_XML
+    control_dt = 0.02  # 50 Hz, 10 substeps of 2 ms
+    default_cameras = ("top",)
+    default_image_size = (480, 640)
+
+    def _build_model(self) -> mujoco.MjModel:
+        return build_model(self.task_xml)
+
+    def _setup_task(self) -> None:
+        m = self.model
+        self._arm_qpos = {s: np.array([m.joint(f"{s}/{j}").qposadr[0] for j in ARM_JOINTS]) for s in SIDES}
+        self._arm_ctrl = {s: np.array([m.actuator(f"{s}/{j}").id for j in ARM_JOINTS]) for s in SIDES}
+        self._finger_qpos = {
+            s: (m.joint(f"{s}/left_finger").qposadr[0], m.joint(f"{s}/right_finger").qposadr[0]) for s in SIDES
+        }
+        self._finger_ctrl = {
+            s: (m.actuator(f"{s}/left_finger").id, m.actuator(f"{s}/right_finger").id) for s in SIDES
+        }
+        self._pads = {s: (m.geom(f"{s}/left_pad").id, m.geom(f"{s}/right_pad").id) for s in SIDES}
+        self._tcp = {s: m.site(f"{s}/tcp").id for s in SIDES}
+        self._table = m.geom("table").id
+        self._setup_props()
+
+    def _setup_props(self) -> None:
+        """Look up the task's prop ids."""
+
+    def _place_props(self, rng: np.random.Generator) -> None:
+        """Put the props at their initial poses."""
+
+    # ------------------------------------------------------------ action
+    def _make_action_space(self) -> spaces.Box:
+        low, high = [], []
+        for s in SIDES:
+            ranges = self.model.jnt_range[[self.model.joint(f"{s}/{j}").id for j in ARM_JOINTS]]
+            low += [*ranges[:, 0], 0.0]
+            high += [*ranges[:, 1], 1.0]
+        return spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
+
+    def _apply_action(self, action: Any) -> None:
+        action = np.clip(np.asarray(action, dtype=np.float64).reshape(14), self.action_space.low, self.action_space.high)
+        for i, s in enumerate(SIDES):
+            part = action[7 * i : 7 * i + 7]
+            self.data.ctrl[self._arm_ctrl[s]] = part[:6]
+            finger = gripper_unnormalize(part[6])
+            left, right = self._finger_ctrl[s]
+            self.data.ctrl[left] = finger
+            self.data.ctrl[right] = -finger
+
+    # ------------------------------------------------------------ episode
+    def _initialize_episode(self, rng: np.random.Generator) -> None:
+        closed = gripper_unnormalize(0.0)
+        for s in SIDES:
+            self.data.qpos[self._arm_qpos[s]] = START_ARM_POSE
+            self.data.ctrl[self._arm_ctrl[s]] = START_ARM_POSE
+            left, right = self._finger_qpos[s]
+            self.data.qpos[left], self.data.qpos[right] = closed, -closed
+            cl, cr = self._finger_ctrl[s]
+            self.data.ctrl[cl], self.data.ctrl[cr] = closed, -closed
+        self._place_props(rng)
+
+    def _spawn_xy(self, rng: np.random.Generator, ranges: tuple[tuple[float, float], ...]) -> np.ndarray:
+        """A spawn point: uniform in ``ranges`` (random mode) or their centre (fixed mode)."""
+        lows, highs = np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
+        if self.mode == "fixed":
+            return (lows + highs) / 2
+        return rng.uniform(lows, highs)
+
+    def _set_free_pose(self, joint: str, pos: np.ndarray, quat: np.ndarray = np.array([1.0, 0, 0, 0])) -> None:
+        adr = self.model.joint(joint).qposadr[0]
+        self.data.qpos[adr : adr + 3] = pos
+        self.data.qpos[adr + 3 : adr + 7] = quat
+
+    # ------------------------------------------------------------ readings
+    def joint_positions(self, side: str) -> np.ndarray:
+        """Measured arm joint angles of one arm (rad)."""
+        return self.data.qpos[self._arm_qpos[side]].copy()
+
+    def gripper_opening(self, side: str) -> float:
+        """Measured normalised gripper opening of one arm."""
+        return float(gripper_normalize(self.data.qpos[self._finger_qpos[side][0]]))
+
+    def agent_pos(self) -> np.ndarray:
+        """Per arm: 6 joint angles (rad) + normalised gripper opening; left arm first."""
+        parts = [np.append(self.joint_positions(s), self.gripper_opening(s)) for s in SIDES]
+        return np.concatenate(parts).astype(np.float32)
+
+    def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        low = self.action_space.low.astype(np.float64) - JOINT_BOUND_SLACK_RAD
+        high = self.action_space.high.astype(np.float64) + JOINT_BOUND_SLACK_RAD
+        return low.astype(np.float32), high.astype(np.float32)
+
+    def tcp_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        """World position and quaternion (w x y z) of one gripper's tool centre point."""
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._tcp[side]])
+        return self.data.site_xpos[self._tcp[side]].copy(), quat
+
+    def body_pose(self, body: str) -> tuple[np.ndarray, np.ndarray]:
+        """World position and quaternion (w x y z) of a body."""
+        b = self.model.body(body).id
+        return self.data.xpos[b].copy(), self.data.xquat[b].copy()
+
+    def contact_pairs(self) -> set[tuple[int, int]]:
+        """Geom id pairs in contact now, both orders (ACT's ordered-name test made order-free)."""
+        n = self.data.ncon
+        g1, g2 = self.data.contact.geom1[:n], self.data.contact.geom2[:n]
+        return {(int(a), int(b)) for a, b in zip(g1, g2)} | {(int(b), int(a)) for a, b in zip(g1, g2)}
+
+    @staticmethod
+    def _touching(pairs: set[tuple[int, int]], geoms_a: tuple[int, ...], geoms_b: tuple[int, ...]) -> bool:
+        return any((a, b) in pairs for a in geoms_a for b in geoms_b)
+
+    def _robot_state(self) -> dict[str, Any]:
+        state: dict[str, Any] = {"time": float(self.data.time)}
+        for s in SIDES:
+            pos, quat = self.tcp_pose(s)
+            state[f"{s}_joints"] = self.joint_positions(s)
+            state[f"{s}_gripper"] = self.gripper_opening(s)
+            state[f"{s}_tcp_pos"], state[f"{s}_tcp_quat"] = pos, quat
+        return state
+
+
+class AlohaInsertionEnv(AlohaEnv):
+    """Right arm picks the peg, left arm the socket; insert the peg until it touches the pin."""
+
+    task_xml = "aloha/insertion.xml"
+
+    def _setup_props(self) -> None:
+        m = self.model
+        self._peg = (m.geom("peg").id,)
+        self._socket_walls = tuple(m.geom(g).id for g in SOCKET_GEOMS)
+        self._pin = (m.geom("pin").id,)
+
+    def _place_props(self, rng: np.random.Generator) -> None:
+        peg_xy = self._spawn_xy(rng, PEG_SPAWN)
+        socket_xy = self._spawn_xy(rng, SOCKET_SPAWN)
+        self._set_free_pose("peg", np.array([*peg_xy, PEG_HALF_M[2]]))
+        self._set_free_pose("socket", np.array([*socket_xy, SOCKET_HALF_M[2]]))
+
+    def environment_state(self) -> np.ndarray:
+        """Peg then socket pose: position (m) and quaternion (w x y z)."""
+        return np.concatenate([*self.body_pose("peg"), *self.body_pose("socket")]).astype(np.float32)
+
+    def peg_tip_in_socket(self) -> np.ndarray:
+        """Position (m) of the peg end nearer the socket centre, in the socket's frame."""
+        peg_pos, peg_quat = self.body_pose("peg")
+        socket_pos, socket_quat = self.body_pose("socket")
+        peg_axis = np.empty(3)
+        mujoco.mju_rotVecQuat(peg_axis, np.array([PEG_HALF_M[0], 0.0, 0.0]), peg_quat)
+        inverse = np.empty(4)
+        mujoco.mju_negQuat(inverse, socket_quat)
+        ends = []
+        for sign in (1.0, -1.0):
+            local = np.empty(3)
+            mujoco.mju_rotVecQuat(local, peg_pos + sign * peg_axis - socket_pos, inverse)
+            ends.append(local)
+        return min(ends, key=lambda p: abs(p[0]))
+
+    def peg_inside_socket(self) -> bool:
+        """Whether the peg's leading end lies inside the socket's cavity."""
+        return bool(np.all(np.abs(self.peg_tip_in_socket()) <= SOCKET_CAVITY_HALF_M))
+
+    def _contacts(self) -> dict[str, bool]:
+        pairs = self.contact_pairs()
+        socket = self._socket_walls + self._pin
+        return {
+            "left_touch_socket": self._touching(pairs, self._pads["left"], socket),
+            "right_touch_peg": self._touching(pairs, self._pads["right"], self._peg),
+            "peg_touch_table": self._touching(pairs, self._peg, (self._table,)),
+            "socket_touch_table": self._touching(pairs, socket, (self._table,)),
+            "peg_touch_socket": self._touching(pairs, self._peg, self._socket_walls),
+            "peg_touch_pin": self._touching(pairs, self._peg, self._pin),
+        }
+
+    def stage(self) -> int:
+        """ACT's insertion stages; stage 4 also needs the peg's tip inside the socket."""
+        c = self._contacts()
+        lifted = not c["peg_touch_table"] and not c["socket_touch_table"]
+        stage = 0
+        if c["left_touch_socket"] and c["right_touch_peg"]:
+            stage = 1
+        if c["left_touch_socket"] and c["right_touch_peg"] and lifted:
+            stage = 2
+        if c["peg_touch_socket"] and lifted:
+            stage = 3
+        if c["peg_touch_pin"] and self.peg_inside_socket():
+            stage = 4
+        return stage
+
+    def _evaluate(self) -> tuple[float, bool]:
+        stage = self.stage()
+        return float(stage), stage == 4
+
+    def task_state(self) -> dict[str, Any]:
+        """Robot state, peg/socket poses, peg tip in the socket frame, contacts and stage."""
+        state = self._robot_state()
+        state["peg_pos"], state["peg_quat"] = self.body_pose("peg")
+        state["socket_pos"], state["socket_quat"] = self.body_pose("socket")
+        state["peg_tip_in_socket"] = self.peg_tip_in_socket()
+        state.update(self._contacts())
+        state["stage"] = self.stage()
+        return state
+
+
+class AlohaTransferCubeEnv(AlohaEnv):
+    """Right arm picks the cube and hands it to the left arm, which holds it in the air."""
+
+    task_xml = "aloha/transfer_cube.xml"
+
+    def _setup_props(self) -> None:
+        self._box = (self.model.geom("box").id,)
+
+    def _place_props(self, rng: np.random.Generator) -> None:
+        xy = self._spawn_xy(rng, BOX_SPAWN)
+        self._set_free_pose("box", np.array([*xy, BOX_HALF_M]))
+
+    def environment_state(self) -> np.ndarray:
+        """Cube pose: position (m) and quaternion (w x y z)."""
+        return np.concatenate(self.body_pose("box")).astype(np.float32)
+
+    def _contacts(self) -> dict[str, bool]:
+        pairs = self.contact_pairs()
+        left_pads = [self._touching(pairs, (p,), self._box) for p in self._pads["left"]]
+        return {
+            "right_touch_box": self._touching(pairs, self._pads["right"], self._box),
+            "left_touch_box": any(left_pads),
+            "left_grasp_box": all(left_pads),
+            "box_touch_table": self._touching(pairs, self._box, (self._table,)),
+        }
+
+    def stage(self) -> int:
+        """ACT's transfer stages; stage 4 ("left holds it in the air") needs both left pads on the cube."""
+        c = self._contacts()
+        stage = 0
+        if c["right_touch_box"]:
+            stage = 1
+        if c["right_touch_box"] and not c["box_touch_table"]:
+            stage = 2
+        if c["left_touch_box"]:
+            stage = 3
+        if c["left_grasp_box"] and not c["box_touch_table"]:
+            stage = 4
+        return stage
+
+    def _evaluate(self) -> tuple[float, bool]:
+        stage = self.stage()
+        return float(stage), stage == 4
+
+    def task_state(self) -> dict[str, Any]:
+        """Robot state, cube pose, contacts and stage."""
+        state = self._robot_state()
+        state["box_pos"], state["box_quat"] = self.body_pose("box")
+        state.update(self._contacts())
+        state["stage"] = self.stage()
+        return state
