@@ -1,0 +1,350 @@
+"""Scripted PushT expert: greedy frictionless push primitives with collision-free approach paths.
+
+The controller of ``shared/reference/pusht-expert.md`` (its analytic variant, which solved 600/600
+gym-pusht seeds there):
+
+1. Candidates fixed in the T's body frame: contact points every 4 px along every edge, pushed along
+   the inward face normal, minus those whose contact circle, staging circle (8 px behind) or the
+   corridor between them would touch another part of the T.
+2. Quasi-static frictionless model: pushing at contact point p along inward normal d moves the CoG by
+   d / (m k) and turns the T by c / (I k) per px of pusher travel, c = (p - cog) x d, k = 1/m + c^2/I.
+3. Error e = [goal CoG - CoG (px), 60 px/rad * angle error]; each candidate's best stroke
+   delta* = clip(g.e / |g|^2, 0, 100) and gain |e| - |e - delta* g|; score = gain / (path + delta* + 25).
+4. Approach the chosen staging point on a visibility graph around the T inflated by R + 5 px
+   (segments must keep R + 1 px), then push, re-evaluating the stroke every step, until the stroke
+   or gain vanishes, the pusher leaves the push line, or another contact scores 1.5x better.
+
+All geometry is done in the T's body frame, where the T is two axis-aligned rectangles.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from envs.pusht import (
+    AGENT_RADIUS_PX,
+    BAR_PX,
+    STEM_PX,
+    T_COG_PX,
+    T_MASS,
+    T_MOMENT_PX2,
+    WORKSPACE_PX,
+    rotation,
+)
+
+RECTS = np.array([BAR_PX, STEM_PX])  # (x_min, y_min, x_max, y_max) body frame, px
+#: Edges of the T outline: (start, end, outward normal), body frame px.
+EDGES = (
+    ((-60, 0), (60, 0), (0, -1)),
+    ((60, 0), (60, 30), (1, 0)),
+    ((60, 30), (15, 30), (0, 1)),
+    ((15, 30), (15, 120), (1, 0)),
+    ((15, 120), (-15, 120), (0, 1)),
+    ((-15, 120), (-15, 30), (-1, 0)),
+    ((-15, 30), (-60, 30), (0, 1)),
+    ((-60, 30), (-60, 0), (-1, 0)),
+)
+CANDIDATE_SPACING_PX = 4.0
+ANGLE_WEIGHT_PX = 60.0  # px per rad: 1 deg costs about as much coverage as 1 px
+STROKE_COST_PX = 25.0  # fixed cost per stroke (C0)
+MAX_STROKE_PX = 100.0  # dmax
+MAX_COMMAND_PX = 80.0  # how far ahead of the contact the pusher is commanded
+STAGING_PX = 8.0  # staging circle behind the contact
+CLEARANCE_PX = 1.0  # c1: approach segments keep R + c1 from the T
+INFLATE_PX = 5.0  # c2: visibility-graph vertices sit R + c2 off the T
+TOP_K = 8  # candidates that get a real path
+WAYPOINT_TOL_PX = 12.0
+STAGING_TOL_PX = 3.0
+REPLAN_EVERY = 3  # steps between path re-plans during an approach
+MIN_STROKE_PX = 0.3
+MIN_GAIN = 0.05
+PUSH_LINE_TOL_PX = 6.0
+SWITCH_FACTOR = 1.5  # hysteresis: keep pushing unless another contact scores 1.5x better
+WORKSPACE_MARGIN_PX = 1.0  # pusher targets stay inside [1, 511]
+
+
+# ----------------------------------------------------------------- geometry (body frame)
+def point_t_distance(points: np.ndarray) -> np.ndarray:
+    """Distance (px) from points (N, 2) to the T (0 inside)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 1, 2)
+    lo, hi = RECTS[None, :, :2], RECTS[None, :, 2:]
+    gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
+    return np.linalg.norm(gap, axis=2).min(axis=1)
+
+
+def nearest_t_point(point: np.ndarray) -> np.ndarray:
+    """The point of the T closest to ``point``."""
+    closest = np.clip(point[None], RECTS[:, :2], RECTS[:, 2:])
+    return closest[np.argmin(np.linalg.norm(closest - point[None], axis=1))]
+
+
+def _segments_cross_rect(a: np.ndarray, b: np.ndarray, rect: np.ndarray) -> np.ndarray:
+    """Whether each segment a_i-b_i meets the axis-aligned rectangle (Liang-Barsky)."""
+    d = b - a
+    t0, t1 = np.zeros(len(a)), np.ones(len(a))
+    for axis in (0, 1):
+        lo, hi, p, s = rect[axis], rect[axis + 2], d[:, axis], a[:, axis]
+        parallel = np.abs(p) < 1e-12
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta, tb = (lo - s) / p, (hi - s) / p
+        inside = (s >= lo) & (s <= hi)
+        tmin = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(ta, tb))
+        tmax = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(ta, tb))
+        t0, t1 = np.maximum(t0, tmin), np.minimum(t1, tmax)
+    return t0 <= t1
+
+
+def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from point p (2,) to each segment a_i-b_i."""
+    d = b - a
+    length2 = np.maximum((d * d).sum(axis=1), 1e-12)
+    t = np.clip(((p[None] - a) * d).sum(axis=1) / length2, 0.0, 1.0)
+    return np.linalg.norm(a + t[:, None] * d - p[None], axis=1)
+
+
+def segment_t_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Clearance (px) between segments a_i-b_i (N, 2) and the T."""
+    a, b = np.atleast_2d(a).astype(np.float64), np.atleast_2d(b).astype(np.float64)
+    a, b = np.broadcast_arrays(a, b)
+    best = np.minimum(point_t_distance(a), point_t_distance(b))
+    for rect in RECTS:
+        corners = np.array([[rect[0], rect[1]], [rect[2], rect[1]], [rect[2], rect[3]], [rect[0], rect[3]]])
+        for corner in corners:
+            best = np.minimum(best, _point_segment_distance(corner, a, b))
+        best = np.where(_segments_cross_rect(a, b, rect), 0.0, best)
+    return best
+
+
+def make_candidates() -> tuple[np.ndarray, np.ndarray]:
+    """Legal contact points (N, 2) and their inward push directions (N, 2), body frame."""
+    points, normals = [], []
+    for start, end, normal in EDGES:
+        start, end, normal = np.array(start, float), np.array(end, float), np.array(normal, float)
+        length = np.linalg.norm(end - start)
+        for s in np.arange(CANDIDATE_SPACING_PX / 2, length, CANDIDATE_SPACING_PX):
+            points.append(start + (end - start) * s / length)
+            normals.append(normal)
+    points, normals = np.array(points), np.array(normals)
+    contact = points + normals * AGENT_RADIUS_PX
+    staging = points + normals * (AGENT_RADIUS_PX + STAGING_PX)
+    tol = AGENT_RADIUS_PX - 1e-6
+    legal = (point_t_distance(contact) >= tol) & (segment_t_distance(staging, contact) >= tol)
+    return points[legal], -normals[legal]
+
+
+def inflated_vertices() -> np.ndarray:
+    """Visibility-graph nodes: the T outline mitre-offset by R + c2 (8, 2), body frame."""
+    offset = AGENT_RADIUS_PX + INFLATE_PX
+    nodes = []
+    for i, (start, _, normal) in enumerate(EDGES):
+        previous_normal = np.array(EDGES[i - 1][2], float)
+        # The vertex shared by edge i-1 and edge i moves along both outward normals.
+        nodes.append(np.array(start, float) + offset * (previous_normal + np.array(normal, float)))
+    return np.array(nodes)
+
+
+def shortest_path(start: np.ndarray, goal: np.ndarray, nodes: np.ndarray, node_ok: np.ndarray,
+                  edge_ok: np.ndarray) -> tuple[float, list[np.ndarray]]:
+    """Dijkstra from start to goal over the visibility graph; (length, waypoints after start)."""
+    clearance = AGENT_RADIUS_PX + CLEARANCE_PX
+    points = np.vstack([start, goal, nodes])
+    n = len(points)
+    length = np.linalg.norm(points[:, None] - points[None], axis=2)
+    legal = np.zeros((n, n), dtype=bool)
+    legal[2:, 2:] = edge_ok & node_ok[:, None] & node_ok[None]
+    ends = np.vstack([start, goal])
+    for row, end in enumerate(ends):
+        ok = segment_t_distance(np.repeat(end[None], n, axis=0), points) >= clearance
+        ok[2:] &= node_ok
+        legal[row] |= ok
+        legal[:, row] |= ok
+    np.fill_diagonal(legal, False)
+    cost = np.where(legal, length, np.inf)
+    dist, prev, done = np.full(n, np.inf), np.full(n, -1), np.zeros(n, dtype=bool)
+    dist[0] = 0.0
+    for _ in range(n):
+        u = int(np.argmin(np.where(done, np.inf, dist)))
+        if not np.isfinite(dist[u]) or u == 1:
+            break
+        done[u] = True
+        better = dist[u] + cost[u] < dist
+        dist[better], prev[better] = dist[u] + cost[u][better], u
+    if not np.isfinite(dist[1]):
+        return np.inf, []
+    path, u = [], 1
+    while u != 0:
+        path.append(points[u])
+        u = prev[u]
+    return float(dist[1]), path[::-1]
+
+
+def wrap(angle: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+class PushTExpert:
+    """Closed-loop pushing controller on the T's pose error (see module doc)."""
+
+    def __init__(self, noise: float = 0.0) -> None:
+        #: Log-normal spread of candidate scores (0 = deterministic greedy); varies the demos.
+        self.noise = float(noise)
+        self._points, self._directions = make_candidates()
+        self._normals = -self._directions
+        self._nodes = inflated_vertices()
+        clearance = AGENT_RADIUS_PX + CLEARANCE_PX
+        a, b = np.repeat(self._nodes, len(self._nodes), 0), np.tile(self._nodes, (len(self._nodes), 1))
+        self._edge_ok = (segment_t_distance(a, b) >= clearance).reshape(len(self._nodes), -1)
+        self._env: Any = None
+        self._rng = np.random.default_rng(0)
+        self._reset_plan()
+
+    def _reset_plan(self) -> None:
+        self._mode = "select"
+        self._candidate = -1
+        self._banned: list[int] = []
+        self._factor = np.ones(len(self._points))
+        self._path: list[np.ndarray] = []  # body-frame waypoints
+        self._steps_since_plan = 0
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        """Bind to ``env`` for a new episode; ``seed`` drives the score noise."""
+        self._env = env.unwrapped
+        self._rng = np.random.default_rng(seed)
+        self._reset_plan()
+
+    # ------------------------------------------------------------ model
+    def _evaluate(self, state: dict[str, Any]) -> dict[str, np.ndarray]:
+        """Per candidate: twist per px, best stroke, gain, staging and contact points (world px)."""
+        pose, cog = state["block_pose"], state["block_cog"]
+        goal = state["goal_pose"]
+        rot = rotation(pose[2])
+        goal_cog = goal[:2] + rotation(goal[2]) @ T_COG_PX
+        error = np.array([*(goal_cog - cog), ANGLE_WEIGHT_PX * wrap(goal[2] - pose[2])])
+        d = self._directions @ rot.T
+        r = (self._points - T_COG_PX) @ rot.T
+        c = r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0]
+        k = 1.0 / T_MASS + c**2 / T_MOMENT_PX2
+        g = np.column_stack([d / (T_MASS * k[:, None]), ANGLE_WEIGHT_PX * c / (T_MOMENT_PX2 * k)])
+        stroke = np.clip(g @ error / (g * g).sum(axis=1), 0.0, MAX_STROKE_PX)
+        gain = np.linalg.norm(error) - np.linalg.norm(error[None] - stroke[:, None] * g, axis=1)
+        world_points = self._points @ rot.T + pose[:2]
+        contact = world_points - d * AGENT_RADIUS_PX
+        staging = world_points - d * (AGENT_RADIUS_PX + STAGING_PX)
+        lo, hi = WORKSPACE_MARGIN_PX, WORKSPACE_PX - WORKSPACE_MARGIN_PX
+        reachable = np.all((staging >= lo) & (staging <= hi) & (contact >= lo) & (contact <= hi), axis=1)
+        return {"stroke": stroke, "gain": np.where(reachable, gain, 0.0), "direction": d,
+                "contact": contact, "staging": staging}
+
+    # ------------------------------------------------------------ planning
+    def _to_body(self, pose: np.ndarray, world: np.ndarray) -> np.ndarray:
+        return (np.asarray(world) - pose[:2]) @ rotation(pose[2])
+
+    def _to_world(self, pose: np.ndarray, body: np.ndarray) -> np.ndarray:
+        return np.asarray(body) @ rotation(pose[2]).T + pose[:2]
+
+    def _plan(self, state: dict[str, Any], candidate: int) -> tuple[float, list[np.ndarray]]:
+        """Collision-free path (body frame) from the pusher to a candidate's staging point."""
+        pose = state["block_pose"]
+        start = self._to_body(pose, state["agent_pos"])
+        goal = self._points[candidate] + self._normals[candidate] * (AGENT_RADIUS_PX + STAGING_PX)
+        escape: list[np.ndarray] = []
+        escape_length = 0.0
+        clearance = float(point_t_distance(start[None])[0])
+        if clearance < AGENT_RADIUS_PX + CLEARANCE_PX:  # in contact: back off along the distance gradient
+            away = start - nearest_t_point(start)
+            if np.linalg.norm(away) < 1e-6:
+                away = start - T_COG_PX
+            away /= max(np.linalg.norm(away), 1e-9)
+            step = AGENT_RADIUS_PX + INFLATE_PX - clearance
+            escape_length = step
+            start = start + away * step
+            escape = [start]
+        lo, hi = WORKSPACE_MARGIN_PX, WORKSPACE_PX - WORKSPACE_MARGIN_PX
+        node_world = self._to_world(pose, self._nodes)
+        node_ok = np.all((node_world >= lo) & (node_world <= hi), axis=1)
+        length, path = shortest_path(start, goal, self._nodes, node_ok, self._edge_ok)
+        return length + escape_length, escape + path
+
+    def _select(self, state: dict[str, Any], model: dict[str, np.ndarray]) -> tuple[int, float, list]:
+        """Best candidate by gain / (path + stroke + C0) x noise factor: (index, score, body-frame path)."""
+        gain, stroke = model["gain"], model["stroke"]
+        straight = np.linalg.norm(model["staging"] - state["agent_pos"], axis=1)
+        rough = gain / (straight + stroke + STROKE_COST_PX) * self._factor
+        useful = (gain > MIN_GAIN) & (stroke > MIN_STROKE_PX)
+        useful[self._banned] = False
+        best, best_score, best_path = -1, 0.0, []
+        for i in np.argsort(-np.where(useful, rough, -np.inf))[:TOP_K]:
+            if not useful[i]:
+                break
+            length, path = self._plan(state, int(i))
+            score = gain[i] / (length + stroke[i] + STROKE_COST_PX) * self._factor[i]
+            if score > best_score:
+                best, best_score, best_path = int(i), float(score), path
+        return best, best_score, best_path
+
+    def _draw_noise(self) -> None:
+        """New score factors for the next choice (kept while it is executed, so hysteresis holds)."""
+        if self.noise > 0:
+            self._factor = np.exp(self.noise * self._rng.standard_normal(len(self._points)))
+
+    # ------------------------------------------------------------ acting
+    def act(self, obs: Any) -> np.ndarray:
+        """Target position (px) for the pusher."""
+        state = self._env.task_state()
+        model = self._evaluate(state)
+        if self._mode == "push":
+            target = self._push_target(state, model)
+            if target is not None:
+                return target
+            self._mode = "select"
+        if self._mode == "select":
+            self._draw_noise()
+            self._candidate, _, self._path = self._select(state, model)
+            self._banned = []
+            self._steps_since_plan = 0
+            if self._candidate < 0:  # nothing helps: hold still
+                return self._clip(state["agent_pos"])
+            self._mode = "approach"
+        return self._approach_target(state, model)
+
+    def _approach_target(self, state: dict[str, Any], model: dict[str, np.ndarray]) -> np.ndarray:
+        pose, agent = state["block_pose"], state["agent_pos"]
+        staging = model["staging"][self._candidate]
+        if np.linalg.norm(agent - staging) < STAGING_TOL_PX:
+            self._mode = "push"
+            target = self._push_target(state, model)
+            if target is not None:
+                return target
+            # The block moved while we approached: choose again next step, not this contact.
+            self._mode, self._banned = "select", [self._candidate]
+            return self._clip(staging)
+        self._steps_since_plan += 1
+        if self._steps_since_plan >= REPLAN_EVERY:
+            _, self._path = self._plan(state, self._candidate)
+            self._steps_since_plan = 0
+        while len(self._path) > 1 and np.linalg.norm(self._to_world(pose, self._path[0]) - agent) < WAYPOINT_TOL_PX:
+            self._path.pop(0)
+        waypoint = self._to_world(pose, self._path[0]) if self._path else staging
+        return self._clip(waypoint)
+
+    def _push_target(self, state: dict[str, Any], model: dict[str, np.ndarray]) -> np.ndarray | None:
+        """Command along the current contact's push line, or None when the stroke is over."""
+        i, agent = self._candidate, state["agent_pos"]
+        stroke, gain = model["stroke"][i], model["gain"][i]
+        contact, d = model["contact"][i], model["direction"][i]
+        off_line = abs((agent - contact) @ np.array([-d[1], d[0]]))
+        if stroke <= MIN_STROKE_PX or gain <= MIN_GAIN or off_line > PUSH_LINE_TOL_PX:
+            return None
+        keep = gain / (stroke + STROKE_COST_PX)
+        _, best_score, _ = self._select(state, model)
+        if keep * SWITCH_FACTOR < best_score:
+            return None
+        return self._clip(contact + d * min(stroke, MAX_COMMAND_PX))
+
+    @staticmethod
+    def _clip(target: np.ndarray) -> np.ndarray:
+        return np.clip(target, 0.0, WORKSPACE_PX).astype(np.float32)
