@@ -15,6 +15,7 @@ from datagen.errors import ConfigError, StoreError
 from datagen.store import EpisodeStore
 from datagen.tasks import get_task
 from datagen.workers import iter_attempts
+from datagen.writer import BackgroundWriter
 
 #: Root attributes that must agree for ``--resume`` to continue a store.
 RESUME_KEYS = ("task", "env_kwargs", "cameras", "depth", "noise", "base_seed")
@@ -143,11 +144,12 @@ def generate(
     budget = max_attempts if max_attempts is not None else 10 * n + 20
     start = time.perf_counter()
     results = iter_attempts(config, first, workers=workers, backend=backend)
+    writer = BackgroundWriter(store)
     try:
         for result in results:
             summary.attempted += 1
             if result.verified:
-                store.add_episode(result.data, {
+                writer.submit(result.data, {
                     "seed": result.seed, "success": True,
                     "return": result.episode_return, "attempt": result.attempt,
                 })
@@ -155,16 +157,18 @@ def generate(
                 summary.steps += result.n_steps
             else:
                 summary.failures[result.reason] += 1
-            summary.total_episodes = store.n_episodes
+            summary.total_episodes += int(result.verified)
             summary.seconds = time.perf_counter() - start
             if on_result is not None:
                 on_result(result, summary)
-            if store.n_episodes >= n or summary.attempted >= budget:
+            if summary.total_episodes >= n or summary.attempted >= budget:
                 break
     except KeyboardInterrupt:
         summary.interrupted = True
     finally:
         results.close()
+        writer.close()  # every verified episode is committed before we return
+        summary.total_episodes = store.n_episodes
         summary.seconds = time.perf_counter() - start
         store.update_attrs({"attempts": first + summary.attempted})
     return summary

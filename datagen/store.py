@@ -25,7 +25,7 @@ from datagen.errors import StoreError, StoreExistsError
 
 SCHEMA = "mujoco-datagen/1"
 META_FIELDS = {"seed": np.int64, "success": np.bool_, "return": np.float32, "attempt": np.int64}
-CHUNK_BYTES = 2 * 2**20  # time-only chunks of about 2 MB keep appends cheap
+CHUNK_BYTES = 4 * 2**20  # time-only chunks of about 4 MB: cheap appends, few chunk files
 IMAGE_PREFIXES = ("observation.images.", "observation.depth.")
 
 
@@ -36,15 +36,18 @@ def chunk_rows(row_shape: tuple[int, ...], itemsize: int) -> int:
 
 
 def _compressor(zarr_format: int, key: str) -> Any:
-    # Images: zstd level 1 (rendered primitives compress well; higher levels cost write time).
-    level = 1 if key.startswith(IMAGE_PREFIXES) else 3
+    # Images: zstd level 1 without shuffle (measured on 480x640 frames: 178 KB and ~3 ms per
+    # frame, against 258 KB / 5 ms with bitshuffle and 146 KB / 6 ms at level 3).
+    image = key.startswith(IMAGE_PREFIXES)
+    level = 1 if image else 3
     if zarr_format == 2:
         import numcodecs
 
-        return numcodecs.Blosc(cname="zstd", clevel=level, shuffle=numcodecs.Blosc.BITSHUFFLE)
+        shuffle = numcodecs.Blosc.NOSHUFFLE if image else numcodecs.Blosc.BITSHUFFLE
+        return numcodecs.Blosc(cname="zstd", clevel=level, shuffle=shuffle)
     from zarr.codecs import BloscCodec
 
-    return BloscCodec(cname="zstd", clevel=level, shuffle="bitshuffle")
+    return BloscCodec(cname="zstd", clevel=level, shuffle="noshuffle" if image else "bitshuffle")
 
 
 def is_store(path: Path) -> bool:

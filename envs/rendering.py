@@ -33,7 +33,13 @@ class CameraRenderer:
         pool = self._depth_renderers if depth else self._renderers
         if size not in pool:
             self._grow_offscreen_buffer(size)
-            renderer = mujoco.Renderer(self._model, height=size[0], width=size[1])
+            try:
+                renderer = mujoco.Renderer(self._model, height=size[0], width=size[1])
+            except mujoco.FatalError as exc:
+                raise RuntimeError(
+                    f"cannot create an OpenGL context ({exc}). Without a display set MUJOCO_GL=egl, "
+                    "or import envs before mujoco so it can choose EGL for you."
+                ) from None
             if depth:
                 renderer.enable_depth_rendering()
             pool[size] = renderer

@@ -1,0 +1,91 @@
+"""Factory efficiency: ``datagen run`` against the raw limit, measured in one process run.
+
+The raw limit is what any data generator must do at least: the same number of physics steps
+and the same frames rendered with a bare ``mujoco.Renderer``, nothing else (no expert, no
+verification, no storage). Ratio = raw time / factory time (1.0 = no overhead; target >= 0.85).
+
+    python bench/bench_factory.py peg_stage 20 [--cameras front] [--image-size 480x640] [--workers 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import envs  # noqa: F401  (before mujoco: picks the headless GL backend)
+import mujoco
+from datagen.attempt import GenerationConfig
+from datagen.cli import parse_cameras, parse_image_size
+from datagen.factory import generate, prepare_output
+from datagen.tasks import get_task
+
+
+def time_factory(config: GenerationConfig, n: int, workers: int) -> tuple[float, int]:
+    """Seconds for ``datagen run`` (store creation included) and the steps it stored."""
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        store = prepare_output(config, Path(tmp) / "bench.zarr")
+        summary = generate(config, store, n, workers=workers)
+        return time.perf_counter() - start, summary.steps
+
+
+def time_raw_limit(config: GenerationConfig, steps: int) -> float:
+    """Seconds for ``steps`` physics steps plus one frame per stored camera per step."""
+    env = get_task(config.task).make_env(obs_type="state", **config.env_kwargs)
+    base = env.unwrapped
+    model, data = base.model, base.data
+    height, width = base.image_size
+    renderers = {cam: mujoco.Renderer(model, height, width) for cam in config.cameras}
+    env.reset(seed=config.base_seed)
+    ctrl = data.ctrl.copy()
+    start = time.perf_counter()
+    for _ in range(steps):
+        data.ctrl[:] = ctrl
+        mujoco.mj_step(model, data, nstep=base.n_substeps)
+        for cam, renderer in renderers.items():
+            renderer.update_scene(data, camera=cam)
+            renderer.render()
+    elapsed = time.perf_counter() - start
+    for renderer in renderers.values():
+        renderer.close()
+    return elapsed
+
+
+def main() -> None:
+    """Parse arguments, run both measurements, print times and the ratio."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("task")
+    parser.add_argument("n", type=int)
+    parser.add_argument("--cameras", default=None, help="comma-separated, or 'none' (default: the task's)")
+    parser.add_argument("--image-size", default=None)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--mode", default="random")
+    parser.add_argument("--rounds", type=int, default=2, help="alternate factory and raw runs; report the median")
+    args = parser.parse_args()
+
+    spec = get_task(args.task)
+    env_kwargs = {"mode": args.mode, "image_quality": "scene"}
+    size = parse_image_size(args.image_size)
+    if size:
+        env_kwargs["image_size"] = list(size)
+    config = GenerationConfig(task=spec.name, env_kwargs=env_kwargs,
+                              cameras=parse_cameras(args.cameras, spec.default_cameras))
+    # The machine is shared: alternate the two measurements and take medians of each.
+    factory_runs, raw_runs = [], []
+    for _ in range(args.rounds):
+        factory_s, steps = time_factory(config, args.n, args.workers)
+        factory_runs.append(factory_s)
+        raw_runs.append(time_raw_limit(config, steps))
+    factory_s, raw_s = statistics.median(factory_runs), statistics.median(raw_runs)
+    print(f"task {spec.name}: {args.n} episodes, {steps} steps, cameras {list(config.cameras) or 'none'}, "
+          f"workers {args.workers}, {args.rounds} rounds")
+    print(f"datagen run : {factory_s:8.2f} s   {60 * args.n / factory_s:8.1f} episodes/min")
+    print(f"raw limit   : {raw_s:8.2f} s   {60 * args.n / raw_s:8.1f} episodes/min  (physics + frames only)")
+    print(f"ratio (raw / factory) = {raw_s / factory_s:.3f}   target >= 0.85")
+
+
+if __name__ == "__main__":
+    main()
