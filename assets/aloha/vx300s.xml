@@ -65,8 +65,8 @@
                   <joint name="wrist_rotate" axis="1 0 0" range="-3.14158 3.14158"/>
                   <geom name="palm" class="gripper" type="box" size="0.022 0.048 0.02" pos="0.045 0 0" mass="0.251652"/>
                   <geom class="visual" type="box" size="0.012 0.02 0.012" pos="0.03 0 0.03" material="dark"/>
-                  <!-- Tool centre point: centre of the pads' distal 40 mm, between the jaws. -->
-                  <site name="tcp" pos="0.1037 0 0" size="0.004" rgba="1 0.5 0 1" group="4"/>
+                  <!-- Tool centre point: between the jaws, 10 mm in from the pads' distal end (pads span x 0.064-0.124). -->
+                  <site name="tcp" pos="0.1137 0 0" size="0.004" rgba="1 0.5 0 1" group="4"/>
                   <body name="camera_focus" pos="0.15 0 0.01"/>
                   <!-- ACT wrist camera: 10 cm behind and 16 cm above the wrist flange, aimed at camera_focus. -->
                   <camera name="wrist" pos="-0.1 0 0.16" xyaxes="0 -1 0 0.5145 0 0.8575" fovy="20"/>

@@ -1,0 +1,312 @@
+"""Bimanual ALOHA experts (insertion, transfer-cube): key poses + min-jerk screw paths + mink IK.
+
+Each arm runs a script of phases (approach, grasp, lift, meet/align, insert or hand over). A
+phase moves the tool centre point from where the previous phase left it to a key pose that is
+recomputed on every tick from ``task_state()`` (object poses, and the object's measured pose in
+the gripper once it is held), so a slipped or nudged object is followed. One IK solve per tick
+turns both TCP targets into 12 joint targets; the expert acts only through the env's action
+(joint targets + gripper opening).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from mink.lie import SE3, SO3
+
+from envs.aloha import (
+    ARM_JOINTS,
+    PEG_HALF_M,
+    SCENE_XML,
+    SIDES,
+    START_ARM_POSE,
+    build_spec,
+)
+from experts.ik import FrameSpec, IKSolver, joint_qpos_indices
+from experts.paths import interpolate_pose, lerp, pose, progress
+
+PICK_PITCH_RAD = np.deg2rad(60.0)  # tool axis 60 deg below horizontal when picking (ACT's pick tilt)
+PAD_CLEARANCE_M = 0.004  # lowest pad corner this far above the table while grasping
+PAD_CORNERS_TCP = np.array(  # pad box corners relative to the TCP in the gripper frame (vx300s.xml)
+    [[dx, dy, dz] for dx in (-0.05, 0.01) for dy in (-0.005, 0.005) for dz in (-0.012, 0.012)]
+)
+PRE_GRASP_HEIGHT_M = 0.08  # approach from this far above the grasp pose
+GRIPPER_MOVE_S = 0.35  # open/close within this time at the start of a phase
+JOINT_SPEED_RAD_S = np.pi  # velocity limit of every arm joint (mink ALOHA example)
+IK_ITERATIONS = 3
+
+# Transfer cube: ACT's meet point; the left hand takes the cube from the -x side, fingers vertical.
+TRANSFER_MEET = np.array([0.0, 0.5, 0.25])
+HANDOVER_STANDOFF_M = 0.10
+HANDOVER_TCP_BACK_M = 0.008  # left TCP this far on the -x side of the cube centre (pad tips just past it)
+# Insertion: socket held at SOCKET_HOLD, axis along +x; the peg enters its +x mouth moving -x.
+SOCKET_HOLD = np.array([-0.08, 0.5, 0.2])
+PEG_GRASP_OFFSET_M = 0.03  # right hand holds the peg this far behind its centre (tip stays free)
+SOCKET_GRASP_OFFSET_M = -0.03  # left hand holds the socket on its -x half
+PRE_INSERT_GAP_M = 0.03  # peg tip this far outside the mouth before inserting
+INSERT_TIP_X_M = 0.034  # insert until the tip would be here in the socket frame (pin end at 0.04)
+
+
+def rotation_from_axes(approach: np.ndarray, fingers: np.ndarray) -> SO3:
+    """Gripper rotation with its x axis along ``approach`` and its finger axis (y) along ``fingers``."""
+    x = approach / np.linalg.norm(approach)
+    y = fingers - x * np.dot(fingers, x)
+    y /= np.linalg.norm(y)
+    return SO3.from_matrix(np.column_stack([x, y, np.cross(x, y)]))
+
+
+def pick_rotation(side: str, object_quat: np.ndarray, symmetric_faces: int = 2) -> SO3:
+    """Top-down-tilted pick: tool along an object face axis (closest to the arm's reach), pitched down."""
+    forward = np.array([1.0, 0.0, 0.0]) if side == "left" else np.array([-1.0, 0.0, 0.0])
+    axes = SO3(np.asarray(object_quat)).normalize().as_matrix()
+    candidates = [axes[:, 0], -axes[:, 0]] + ([axes[:, 1], -axes[:, 1]] if symmetric_faces == 4 else [])
+    heading = max((np.array([c[0], c[1], 0.0]) for c in candidates), key=lambda c: np.dot(c, forward))
+    heading /= np.linalg.norm(heading)
+    approach = np.cos(PICK_PITCH_RAD) * heading - np.sin(PICK_PITCH_RAD) * np.array([0.0, 0.0, 1.0])
+    fingers = np.cross(np.array([0.0, 0.0, 1.0]), heading)
+    return rotation_from_axes(approach, fingers)
+
+
+def grasp_height(rotation: SO3, centre_z: float) -> float:
+    """TCP height that grips an object at ``centre_z`` with every pad corner above the table."""
+    lowest = (rotation.as_matrix() @ PAD_CORNERS_TCP.T)[2].min()
+    return max(centre_z, PAD_CLEARANCE_M - lowest)
+
+
+def se3(position: np.ndarray, quat: np.ndarray) -> SE3:
+    """SE3 from a position and a w x y z quaternion."""
+    return pose(position, quat)
+
+
+def shifted(target: SE3, offset: np.ndarray) -> SE3:
+    """``target`` translated by a world-frame offset."""
+    return SE3.from_rotation_and_translation(target.rotation(), target.translation() + offset)
+
+
+@functools.lru_cache(maxsize=1)
+def ik_model() -> mujoco.MjModel:
+    """Arms + table (no props) with every collision geom in one collision class, for mink's limits."""
+    spec = build_spec(SCENE_XML)
+    for geom in spec.geoms:
+        if geom.contype or geom.conaffinity:
+            geom.contype, geom.conaffinity = 1, 1
+    return spec.compile()
+
+
+def make_bimanual_ik() -> IKSolver:
+    """IK over both arms: one frame task per TCP, posture, joint/velocity limits, collision limits."""
+    model = ik_model()
+    arm_geoms = {s: [f"{s}/palm", f"{s}/wrist", f"{s}/lower_forearm", f"{s}/upper_forearm"] for s in SIDES}
+    hands = {s: [f"{s}/palm", f"{s}/wrist", f"{s}/lower_forearm"] for s in SIDES}
+    posture_cost = np.full(model.nv, 1e-3)
+    solver = IKSolver(
+        model,
+        [FrameSpec(f"{s}/tcp", position_cost=1.0, orientation_cost=0.5) for s in SIDES],
+        posture_cost=posture_cost,
+        velocity_limits={f"{s}/{j}": JOINT_SPEED_RAD_S for s in SIDES for j in ARM_JOINTS},
+        collision_pairs=[(arm_geoms["left"], arm_geoms["right"]), (hands["left"] + hands["right"], ["table"])],
+        collision_min_distance=0.01,
+        collision_detection_distance=0.05,
+        dt=0.02 / IK_ITERATIONS,
+        iterations=IK_ITERATIONS,
+    )
+    q = solver.q
+    for s in SIDES:
+        q[joint_qpos_indices(model, [f"{s}/{j}" for j in ARM_JOINTS])] = START_ARM_POSE
+    solver.sync(q)
+    solver.set_posture(q)
+    return solver
+
+
+@dataclass
+class Phase:
+    """One move of one arm: duration (s), key pose from the task state, gripper opening at its end."""
+
+    name: str
+    duration: float
+    target: Callable[[dict[str, Any]], SE3]
+    gripper: float
+
+
+@dataclass
+class ArmScript:
+    """Runs an arm's phases in order; each moves from the last commanded pose to its live key pose."""
+
+    phases: list[Phase]
+    pose: SE3
+    gripper: float = 0.0
+    index: int = -1
+    t0: float = 0.0
+    start_pose: SE3 | None = None
+    start_gripper: float = 0.0
+    ends: list[float] = field(default_factory=list)
+
+    @property
+    def phase(self) -> str:
+        """Name of the active phase."""
+        return self.phases[max(self.index, 0)].name
+
+    def goto(self, name: str, t: float) -> None:
+        """Jump to phase ``name`` starting at time ``t`` (used for retries)."""
+        self.index = next(i for i, p in enumerate(self.phases) if p.name == name)
+        self.t0, self.start_pose, self.start_gripper = t, self.pose, self.gripper
+
+    def command(self, t: float, state: dict[str, Any]) -> tuple[SE3, float]:
+        """TCP target and gripper opening at time ``t``."""
+        if self.index < 0:
+            self.goto(self.phases[0].name, t)
+        while self.index < len(self.phases) - 1 and t >= self.t0 + self.phases[self.index].duration - 1e-9:
+            self.goto(self.phases[self.index + 1].name, self.t0 + self.phases[self.index].duration)
+        phase = self.phases[self.index]
+        self.pose = interpolate_pose(self.start_pose, phase.target(state), progress(t, self.t0, phase.duration))
+        s_grip = progress(t, self.t0, min(GRIPPER_MOVE_S, phase.duration))
+        self.gripper = float(lerp(self.start_gripper, phase.gripper, s_grip))
+        return self.pose, self.gripper
+
+    def elapsed(self, t: float) -> float:
+        """Seconds since the active phase began."""
+        return t - self.t0
+
+
+class AlohaExpert:
+    """Shared bimanual machinery: IK, timing, action assembly. Subclasses write the arm scripts."""
+
+    def __init__(self) -> None:
+        self.ik = make_bimanual_ik()
+        self._arm_q = {s: joint_qpos_indices(self.ik.model, [f"{s}/{j}" for j in ARM_JOINTS]) for s in SIDES}
+        self._env: gym.Env | None = None
+        self.scripts: dict[str, ArmScript] = {}
+        self._grasp_rotation: dict[str, SO3] = {}
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        """Bind to ``env``; the expert is deterministic, so ``seed`` is unused."""
+        self._env = env
+        state = env.unwrapped.task_state()
+        q = self.ik.q
+        for s in SIDES:
+            q[self._arm_q[s]] = state[f"{s}_joints"]
+        self.ik.sync(q)
+        self._grasp_rotation = {}
+        start = {s: se3(state[f"{s}_tcp_pos"], state[f"{s}_tcp_quat"]) for s in SIDES}
+        self.scripts = self._make_scripts(start)
+
+    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
+        raise NotImplementedError
+
+    def _supervise(self, t: float, state: dict[str, Any]) -> None:
+        """Retry logic between ticks (e.g. re-grasp a dropped object)."""
+
+    def act(self, obs: Any) -> np.ndarray:
+        """Joint targets and gripper openings (``Box(14)``) for the current state."""
+        state = self._env.unwrapped.task_state()
+        t = state["time"]
+        self._supervise(t, state)
+        targets, grippers = {}, {}
+        for s in SIDES:
+            targets[f"{s}/tcp"], grippers[s] = self.scripts[s].command(t, state)
+        # Warm-started from the previous target (not the measured joints): smooth, lag-free targets.
+        q = self.ik.solve(targets)
+        action = np.concatenate([np.r_[q[self._arm_q[s]], grippers[s]] for s in SIDES])
+        space = self._env.action_space
+        return np.clip(action, space.low, space.high).astype(np.float32)
+
+    # ------------------------------------------------------------ key-pose helpers
+    def _pick_pose(self, side: str, pos: np.ndarray, quat: np.ndarray, offset: np.ndarray, faces: int) -> SE3:
+        """Grasp pose over an object: tilted pick rotation, TCP at ``pos + R offset``, pads above the table."""
+        rotation = pick_rotation(side, quat, faces)
+        point = pos + SO3(np.asarray(quat)).normalize().as_matrix() @ offset
+        point[2] = grasp_height(rotation, point[2])
+        return SE3.from_rotation_and_translation(rotation, point)
+
+    @staticmethod
+    def _held_tcp(state: dict[str, Any], side: str, obj: str, object_goal: SE3) -> SE3:
+        """TCP pose that puts a held object at ``object_goal``, using its measured pose in the hand."""
+        tcp = se3(state[f"{side}_tcp_pos"], state[f"{side}_tcp_quat"])
+        held = se3(state[f"{obj}_pos"], state[f"{obj}_quat"])
+        return object_goal @ (held.inverse() @ tcp)
+
+
+class AlohaTransferCubeExpert(AlohaExpert):
+    """Right hand picks the cube and lifts it to the meet point; the left hand takes it from -x."""
+
+    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
+        def grasp(state: dict[str, Any]) -> SE3:
+            return self._pick_pose("right", state["box_pos"], state["box_quat"], np.zeros(3), faces=4)
+
+        def lift(state: dict[str, Any]) -> SE3:
+            # Cube to the meet point, hand in the orientation it grasped with (cube may sit lower if it slipped).
+            offset = state["right_tcp_pos"] - state["box_pos"]
+            rotation = self._grasp_rotation.setdefault("right", self.scripts["right"].pose.rotation())
+            return SE3.from_rotation_and_translation(rotation, TRANSFER_MEET + offset)
+
+        handover_rotation = rotation_from_axes(np.array([1.0, 0, 0]), np.array([0, 0, 1.0]))
+
+        def handover(state: dict[str, Any], standoff: float) -> SE3:
+            box = state["box_pos"] if standoff == 0.0 else TRANSFER_MEET
+            point = box + np.array([-HANDOVER_TCP_BACK_M - standoff, 0.0, 0.0])
+            return SE3.from_rotation_and_translation(handover_rotation, point)
+
+        right = [
+            Phase("approach", 1.4, lambda s: shifted(grasp(s), np.array([0, 0, PRE_GRASP_HEIGHT_M])), 1.0),
+            Phase("descend", 0.8, grasp, 1.0),
+            Phase("close", 0.5, grasp, 0.0),
+            Phase("lift", 1.4, lift, 0.0),
+            Phase("hold", 10.0, lift, 0.0),
+        ]
+        left = [
+            Phase("wait", 1.0, lambda s: start["left"], 0.0),
+            Phase("prepare", 3.1, lambda s: handover(s, HANDOVER_STANDOFF_M), 1.0),
+            Phase("approach", 0.9, lambda s: handover(s, 0.0), 1.0),
+            Phase("close", 0.6, lambda s: handover(s, 0.0), 0.0),
+            Phase("hold", 10.0, lambda s: handover(s, 0.0), 0.0),
+        ]
+        return {"left": ArmScript(left, start["left"]), "right": ArmScript(right, start["right"])}
+
+
+class AlohaInsertionExpert(AlohaExpert):
+    """Right hand picks the peg, left the socket; meet, align the peg with the socket axis, insert."""
+
+    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
+        def peg_grasp(state: dict[str, Any]) -> SE3:
+            return self._pick_pose("right", state["peg_pos"], state["peg_quat"], np.array([PEG_GRASP_OFFSET_M, 0, 0]), 2)
+
+        def socket_grasp(state: dict[str, Any]) -> SE3:
+            offset = np.array([SOCKET_GRASP_OFFSET_M, 0, 0])
+            return self._pick_pose("left", state["socket_pos"], state["socket_quat"], offset, 2)
+
+        def socket_hold(state: dict[str, Any]) -> SE3:
+            goal = SE3.from_rotation_and_translation(SO3.identity(), SOCKET_HOLD)
+            return self._held_tcp(state, "left", "socket", goal)
+
+        def peg_at(tip_x: float) -> Callable[[dict[str, Any]], SE3]:
+            def target(state: dict[str, Any]) -> SE3:
+                socket = se3(state["socket_pos"], state["socket_quat"])
+                goal = socket @ SE3.from_translation(np.array([tip_x + PEG_HALF_M[0], 0.0, 0.0]))
+                return self._held_tcp(state, "right", "peg", goal)
+
+            return target
+
+        mouth = 0.06
+        up = np.array([0, 0, PRE_GRASP_HEIGHT_M])
+        right = [
+            Phase("approach", 1.4, lambda s: shifted(peg_grasp(s), up), 1.0),
+            Phase("descend", 0.8, peg_grasp, 1.0),
+            Phase("close", 0.5, peg_grasp, 0.0),
+            Phase("lift", 1.5, peg_at(mouth + PRE_INSERT_GAP_M), 0.0),
+            Phase("align", 0.5, peg_at(mouth + PRE_INSERT_GAP_M), 0.0),
+            Phase("insert", 1.2, peg_at(INSERT_TIP_X_M), 0.0),
+            Phase("hold", 10.0, peg_at(INSERT_TIP_X_M), 0.0),
+        ]
+        left = [
+            Phase("approach", 1.4, lambda s: shifted(socket_grasp(s), up), 1.0),
+            Phase("descend", 0.8, socket_grasp, 1.0),
+            Phase("close", 0.5, socket_grasp, 0.0),
+            Phase("lift", 1.5, socket_hold, 0.0),
+            Phase("hold", 10.0, socket_hold, 0.0),
+        ]
+        return {"left": ArmScript(left, start["left"]), "right": ArmScript(right, start["right"])}
