@@ -225,6 +225,40 @@ def verify(
         raise typer.Exit(1)
 
 
+@app.command()
+def view(
+    path: Path = typer.Argument(..., help="A datagen store."),
+    episode: Optional[list[int]] = typer.Option(None, "--episode", "-e", help="Episodes to show (repeatable; default the first)."),
+    save: Optional[Path] = typer.Option(None, "--save", help="Write an .rrd file instead of opening a viewer."),
+    serve: bool = typer.Option(False, "--serve", help="Serve the web viewer (for a remote machine); Ctrl-C stops."),
+    images: str = typer.Option("jpeg", "--images", help="How camera frames are logged: jpeg, png or raw."),
+) -> None:
+    """Replay episodes in rerun: the 3-D scene from the physics state, cameras, state/action plots."""
+    from datagen.viz import view_store
+
+    def report(log) -> None:
+        err_console.print(f"episode {log.index}: {log.frames} frames logged in {log.seconds:.2f} s")
+
+    view_store(path, episode, save=save, serve=serve, codec=images, on_episode=report)
+    if save is not None:
+        out_console.print(f"wrote {save} ({save.stat().st_size / 2**20:.1f} MiB); open it with `rerun {save}`")
+
+
+@app.command()
+def video(
+    path: Path = typer.Argument(..., help="A datagen store."),
+    episode: int = typer.Option(0, "--episode", "-e", help="Episode index (negative counts from the end)."),
+    camera: str = typer.Option(..., "--camera", "-c", help="A stored camera (see `datagen info`)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output video, e.g. ep.mp4."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Frame rate (default the store's fps)."),
+) -> None:
+    """Write one camera of one episode to a video file."""
+    from datagen.video import write_video
+
+    frames = write_video(path, episode, camera, out, fps=fps)
+    out_console.print(f"wrote {out}: {frames} frames of {camera}, episode {episode}")
+
+
 def main() -> None:
     """Console entry point: user errors become one line on stderr and exit code 2."""
     try:

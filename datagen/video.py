@@ -1,0 +1,49 @@
+"""``datagen video``: one stored camera stream of one episode as an mp4 (imageio + ffmpeg)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from datagen.errors import ConfigError, DatagenError
+from datagen.store import EpisodeStore
+
+IMAGE_PREFIX = "observation.images."
+#: libx264 with yuv420p needs even sides; imageio pads up to this block size instead of failing.
+MACRO_BLOCK_PX = 2
+VIDEO_QUALITY = 8  # imageio's 0-10 scale; 8 keeps checker floors free of blocking
+
+
+class UnknownCameraError(DatagenError):
+    """A camera with no stored frames; the message lists the stored ones."""
+
+
+def episode_frames(store: EpisodeStore, episode: int, camera: str) -> np.ndarray:
+    """(T, H, W, 3) uint8 frames of ``camera`` in ``episode``."""
+    cameras = [k[len(IMAGE_PREFIX):] for k in store.data_keys() if k.startswith(IMAGE_PREFIX)]
+    if camera not in cameras:
+        stored = ", ".join(cameras) if cameras else "none (the store is state-only)"
+        raise UnknownCameraError(f"camera {camera!r} is not in {store.path}; stored cameras: {stored}")
+    return store.get_episode(episode, [IMAGE_PREFIX + camera])[IMAGE_PREFIX + camera]
+
+
+def write_video(path: Path, episode: int, camera: str, out: Path, fps: float | None = None) -> int:
+    """Write ``camera`` of ``episode`` to ``out`` at the store's fps (or ``fps``); returns the frame count."""
+    import imageio.v2 as imageio
+
+    store = EpisodeStore.open(path)
+    frames = episode_frames(store, episode, camera)
+    rate = float(fps or store.attrs.get("fps") or 10)
+    if rate <= 0:
+        raise ConfigError(f"--fps must be positive, got {fps}")
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise ConfigError(f"cannot write {out}: {out.parent} is not a directory")
+    try:
+        with imageio.get_writer(str(out), fps=rate, quality=VIDEO_QUALITY, macro_block_size=MACRO_BLOCK_PX) as writer:
+            for frame in frames:
+                writer.append_data(frame)
+    except (ValueError, OSError, RuntimeError) as exc:  # unknown extension, ffmpeg failure, disk full
+        raise ConfigError(f"cannot write video {out}: {exc}") from None
+    return len(frames)

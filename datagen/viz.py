@@ -1,0 +1,364 @@
+"""``datagen view``: replay stored episodes in rerun.
+
+One rerun recording per episode, on timelines ``frame`` (step index) and ``time`` (sim seconds,
+``frame / fps``). Entities:
+
+    world/bodies/<body>[/<geom>]     geoms static in body frames; body poses per frame from physics_state
+    world/cameras/<cam>              pinhole frustum + pose; ``image`` (RGB) and ``depth`` below it
+    plots/<key>                      observation.state, action, expert_action, reward (one series a dim)
+    episode                          markdown metadata (also sent as recording properties)
+
+Everything time-varying goes out as whole columns (``send_columns``), one call per entity.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import mujoco
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from datagen import viz_scene
+from datagen.errors import ConfigError, DatagenError
+from datagen.store import EpisodeStore
+from datagen.tasks import get_task
+
+APPLICATION_ID = "mujoco-datagen"
+IMAGE_PREFIX = "observation.images."
+DEPTH_PREFIX = "observation.depth."
+PLOT_KEYS = ("observation.state", "action", "expert_action", "reward")
+#: How camera frames are logged. JPEG: ~46 kB and ~1.3 ms per 480x640 peg-stage frame (raw is
+#: 900 kB; PNG is 140-180 kB at 14-35 ms), visually indistinguishable at quality 90.
+IMAGE_CODECS = ("jpeg", "png", "raw")
+JPEG_QUALITY = 90
+PNG_COMPRESS_LEVEL = 1  # level 6 saves ~25 % more bytes for 2.5x the encode time
+
+
+class ViewerError(DatagenError):
+    """The rerun viewer could not be spawned, served or written to."""
+
+
+@dataclass
+class EpisodeLog:
+    """What was logged for one episode (for reports and tests)."""
+
+    index: int
+    frames: int
+    seconds: float
+
+
+# ------------------------------------------------------------------ names
+def dimension_names(model: mujoco.MjModel, dim: int) -> list[str] | None:
+    """Actuator names when ``dim`` is the actuator count, else scalar-joint names, else None."""
+    actuators = [model.actuator(i).name for i in range(model.nu)]
+    if dim == model.nu and all(actuators):
+        return actuators
+    scalar = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+    joints = [model.joint(j).name for j in range(model.njnt) if model.jnt_type[j] in scalar]
+    if dim == len(joints) and all(joints):
+        return joints
+    return None
+
+
+def series_names(key: str, dim: int, model: mujoco.MjModel, agent_dim: int) -> list[str]:
+    """Readable per-dimension names: model names where the dimension matches, else indices."""
+    if key == "reward":
+        return ["reward"]
+    if key == "observation.state" and 0 < agent_dim < dim:
+        agent = dimension_names(model, agent_dim) or [f"agent[{i}]" for i in range(agent_dim)]
+        return agent + [f"env[{i}]" for i in range(dim - agent_dim)]
+    return dimension_names(model, dim) or [f"{key}[{i}]" for i in range(dim)]
+
+
+# ----------------------------------------------------------------- images
+def encode_frames(frames: np.ndarray, codec: str) -> list[bytes]:
+    """JPEG or PNG bytes of each uint8 frame."""
+    from PIL import Image
+
+    options = {"jpeg": {"format": "JPEG", "quality": JPEG_QUALITY},
+               "png": {"format": "PNG", "compress_level": PNG_COMPRESS_LEVEL}}[codec]
+    blobs = []
+    for frame in frames:
+        buffer = io.BytesIO()
+        Image.fromarray(frame).save(buffer, **options)
+        blobs.append(buffer.getvalue())
+    return blobs
+
+
+def log_rgb(rec: rr.RecordingStream, entity: str, frames: np.ndarray, codec: str,
+            indexes: list[rr.TimeColumn]) -> None:
+    """A (T, H, W, 3) uint8 stream, encoded or raw."""
+    if codec == "raw":
+        height, width = frames.shape[1:3]
+        rec.log(entity, rr.Image.from_fields(format=rr.components.ImageFormat(
+            width=width, height=height, color_model="RGB", channel_datatype="U8")), static=True)
+        rec.send_columns(entity, indexes=indexes, columns=rr.Image.columns(buffer=frames.reshape(len(frames), -1)))
+        return
+    rec.log(entity, rr.EncodedImage.from_fields(media_type=f"image/{codec}"), static=True)
+    rec.send_columns(entity, indexes=indexes, columns=rr.EncodedImage.columns(blob=encode_frames(frames, codec)))
+
+
+def log_depth(rec: rr.RecordingStream, entity: str, depth: np.ndarray, indexes: list[rr.TimeColumn]) -> None:
+    """A (T, H, W) float32 depth stream in metres (raw: depth isn't worth a lossy codec)."""
+    depth = np.ascontiguousarray(depth, dtype=np.float32)
+    height, width = depth.shape[1:3]
+    rec.log(entity, rr.DepthImage.from_fields(
+        format=rr.components.ImageFormat(width=width, height=height, channel_datatype="F32"), meter=1.0), static=True)
+    rec.send_columns(entity, indexes=indexes,
+                     columns=rr.DepthImage.columns(buffer=depth.reshape(len(depth), -1).view(np.uint8)))
+
+
+# ---------------------------------------------------------------- episode
+def stored_cameras(store: EpisodeStore) -> list[str]:
+    """Cameras with stored RGB frames."""
+    return [k[len(IMAGE_PREFIX):] for k in store.data_keys() if k.startswith(IMAGE_PREFIX)]
+
+
+def stored_depth_cameras(store: EpisodeStore) -> list[str]:
+    """Cameras with stored depth frames."""
+    return [k[len(DEPTH_PREFIX):] for k in store.data_keys() if k.startswith(DEPTH_PREFIX)]
+
+
+def time_indexes(frames: int, fps: float) -> list[rr.TimeColumn]:
+    """``frame`` (sequence) and ``time`` (sim seconds) for ``frames`` steps."""
+    steps = np.arange(frames)
+    return [rr.TimeColumn("frame", sequence=steps), rr.TimeColumn("time", duration=steps / fps)]
+
+
+def episode_markdown(store: EpisodeStore, index: int, frames: int) -> str:
+    """The metadata panel text."""
+    attrs = store.attrs
+    rows = {
+        "task": f"{attrs.get('task')} (`{attrs.get('env_id')}`)",
+        "episode": f"{index} of {store.n_episodes}",
+        "seed": int(store.episode_meta("seed")[index]),
+        "success": bool(store.episode_meta("success")[index]),
+        "return": f"{float(store.episode_meta('return')[index]):.3f}",
+        "steps": f"{frames} at {attrs.get('fps')} fps",
+        "expert / noise": f"`{attrs.get('expert')}` / {attrs.get('noise')}",
+        "store": f"`{store.path}`",
+    }
+    return "\n".join(["| | |", "|---|---|", *(f"| **{k}** | {v} |" for k, v in rows.items())])
+
+
+def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, codec: str = "jpeg") -> EpisodeLog:
+    """Log one episode: scene, poses, cameras, plots and metadata."""
+    started = time.perf_counter()
+    index %= store.n_episodes
+    base = env.unwrapped
+    model, attrs = base.model, store.attrs
+    seed = int(store.episode_meta("seed")[index])
+    base.reset(seed=seed)  # anything a task sets up per episode outside the physics state
+    agent_dim = int(np.asarray(base.agent_pos()).shape[0])
+    episode = store.get_episode(index)
+    frames = len(episode["physics_state"])
+    indexes = time_indexes(frames, float(attrs["fps"]))
+
+    rec.send_recording_name(f"{attrs.get('task')} episode {index}")
+    rec.send_property("episode", rr.AnyValues(
+        task=str(attrs.get("task")), index=index, seed=seed,
+        success=bool(store.episode_meta("success")[index]),
+        episode_return=float(store.episode_meta("return")[index]), frames=frames))
+    rec.log("episode", rr.TextDocument(episode_markdown(store, index, frames),
+                                       media_type=rr.MediaType.MARKDOWN), static=True)
+
+    viz_scene.log_static_geometry(rec, model)
+    poses = viz_scene.scene_poses(model, base.data, episode["physics_state"], base.set_physics_state)
+    viz_scene.log_body_poses(rec, model, poses, indexes)
+    image_size = tuple(attrs.get("image_size") or base.image_size)
+    viz_scene.log_cameras(rec, model, poses, image_size, indexes)
+    for cam in stored_cameras(store):
+        log_rgb(rec, f"{camera_path(model, cam)}/image", episode[IMAGE_PREFIX + cam], codec, indexes)
+    for cam in stored_depth_cameras(store):
+        log_depth(rec, f"{camera_path(model, cam)}/depth", episode[DEPTH_PREFIX + cam], indexes)
+
+    for key in PLOT_KEYS:
+        if key not in episode:
+            continue
+        values = np.asarray(episode[key], dtype=np.float64).reshape(frames, -1)
+        entity = plot_path(key)
+        rec.log(entity, rr.SeriesLines(names=series_names(key, values.shape[1], model, agent_dim)), static=True)
+        rec.send_columns(entity, indexes=indexes, columns=rr.Scalars.columns(scalars=values))
+    return EpisodeLog(index, frames, time.perf_counter() - started)
+
+
+def camera_path(model: mujoco.MjModel, camera: str) -> str:
+    """Entity path of a named camera."""
+    return viz_scene.camera_entity(model, model.camera(camera).id)
+
+
+def plot_path(key: str) -> str:
+    """Entity path of a plotted data key."""
+    return f"plots/{viz_scene.entity_part(key, key)}"
+
+
+# -------------------------------------------------------------- blueprint
+def blueprint(model: mujoco.MjModel, cameras: Sequence[str], depth_cameras: Sequence[str],
+              plot_keys: Sequence[str]) -> rrb.Blueprint:
+    """3-D scene and metadata on the left; camera images above the plots on the right."""
+    images = [rrb.Spatial2DView(origin=camera_path(model, c), contents="$origin/image", name=c) for c in cameras]
+    images += [rrb.Spatial2DView(origin=camera_path(model, c), contents="$origin/depth", name=f"{c} depth")
+               for c in depth_cameras]
+    plots = {key: rrb.TimeSeriesView(origin=plot_path(key), name=key) for key in plot_keys}
+    actions = [plots.pop(k) for k in ("action", "expert_action") if k in plots]
+    plot_views = list(plots.values()) + ([rrb.Tabs(*actions)] if actions else [])
+    left = rrb.Vertical(rrb.Spatial3DView(origin=viz_scene.WORLD, name="scene"),
+                        rrb.TextDocumentView(origin="episode", name="episode"), row_shares=[4, 1])
+    right = rrb.Vertical(*([rrb.Grid(*images)] if images else []), *plot_views)
+    return rrb.Blueprint(rrb.Horizontal(left, right, column_shares=[3, 2]), collapse_panels=True)
+
+
+# ---------------------------------------------------------------- sinking
+def view_store(
+    path: Path,
+    episodes: Iterable[int] | None = None,
+    save: Path | None = None,
+    serve: bool = False,
+    codec: str = "jpeg",
+    on_episode: Callable[[EpisodeLog], None] | None = None,
+) -> list[EpisodeLog]:
+    """Log episodes (default: the first) to a spawned viewer, an .rrd file (``save``) or a web viewer."""
+    if codec not in IMAGE_CODECS:
+        raise ConfigError(f"--images must be one of {', '.join(IMAGE_CODECS)}, got {codec!r}")
+    if save is not None and serve:
+        raise ConfigError("--save and --serve are exclusive: write a file or serve a viewer")
+    store = EpisodeStore.open(path)
+    if store.n_episodes == 0:
+        raise ConfigError(f"{path} has no committed episodes")
+    indices = list(episodes) if episodes else [0]
+    for index in indices:
+        store.episode_slice(index)  # fail on a bad index before anything is spawned or written
+    attrs = store.attrs
+    env = get_task(attrs["task"]).make_env(obs_type="environment_state_agent_pos", camera_names=(),
+                                           **attrs.get("env_kwargs", {}))
+    try:
+        model = env.unwrapped.model
+        layout = blueprint(model, stored_cameras(store), stored_depth_cameras(store),
+                           [k for k in PLOT_KEYS if k in store.data_keys()])
+        sink = _FileSink(save, layout, len(indices)) if save is not None else _LiveSink(layout, serve)
+        logs = []
+        with sink:
+            for index in indices:
+                rec = rr.RecordingStream(APPLICATION_ID)
+                sink.attach(rec)
+                logs.append(log_episode(rec, store, index, env, codec))
+                sink.detach(rec)
+                if on_episode is not None:
+                    on_episode(logs[-1])
+            sink.finish()
+    finally:
+        env.close()
+    return logs
+
+
+class _FileSink:
+    """One .rrd file; several episodes are saved apart and merged with rerun's own ``rrd merge``."""
+
+    def __init__(self, out: Path, layout: rrb.Blueprint, n_episodes: int) -> None:
+        self.out, self.layout = Path(out), layout
+        if not self.out.parent.is_dir():
+            raise ConfigError(f"cannot write {self.out}: {self.out.parent} is not a directory")
+        self._tmp = tempfile.TemporaryDirectory(dir=self.out.parent, prefix=".datagen-view-") if n_episodes > 1 else None
+        self._parts: list[Path] = []
+
+    def __enter__(self) -> "_FileSink":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._tmp is not None:
+            self._tmp.cleanup()
+
+    def attach(self, rec: rr.RecordingStream) -> None:
+        part = self.out if self._tmp is None else Path(self._tmp.name) / f"{len(self._parts)}.rrd"
+        self._parts.append(part)
+        rec.save(part, default_blueprint=self.layout)
+
+    def detach(self, rec: rr.RecordingStream) -> None:
+        rec.flush()
+        rec.disconnect()  # closes the file sink and writes its footer
+
+    def finish(self) -> None:
+        if self._tmp is None:
+            return
+        cmd = [sys.executable, "-m", "rerun", "rrd", "merge", *map(str, self._parts), "-o", str(self.out)]
+        result = subprocess.run(cmd, capture_output=True, text=True)
+        if result.returncode != 0:
+            tail = (result.stderr.strip().splitlines() or ["no output"])[-1]
+            raise ViewerError(f"rerun rrd merge failed writing {self.out}: {tail}")
+
+
+def _has_display() -> bool:
+    """Whether a native window can open (always assumed off Linux)."""
+    return not sys.platform.startswith("linux") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _viewer_executable() -> str | None:
+    """The viewer binary: rerun's PATH search (None) unless only the venv beside Python has one."""
+    if shutil.which("rerun"):
+        return None
+    beside = Path(sys.executable).parent / "rerun"
+    return str(beside) if beside.exists() else None
+
+
+class _LiveSink:
+    """A spawned native viewer, or (``serve``) a gRPC server plus the web viewer, kept until Ctrl-C."""
+
+    def __init__(self, layout: rrb.Blueprint, serve: bool) -> None:
+        self.layout, self.serve = layout, serve
+        self._url: str | None = None
+        self._recordings: list[rr.RecordingStream] = []
+
+    def __enter__(self) -> "_LiveSink":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+    def attach(self, rec: rr.RecordingStream) -> None:
+        if not self.serve and not _has_display():
+            raise ViewerError("no display to open the rerun viewer on (DISPLAY / WAYLAND_DISPLAY unset): "
+                              "use --save out.rrd, or --serve and open the web viewer from another machine")
+        try:
+            if not self.serve:
+                # Reuses a viewer already listening on the port; finds the venv's viewer off PATH.
+                rr.spawn(default_blueprint=self.layout, executable_path=_viewer_executable(), recording=rec)
+            elif self._url is None:
+                self._url = rec.serve_grpc(default_blueprint=self.layout)
+                rr.serve_web_viewer(connect_to=self._url, open_browser=False)
+            else:
+                rec.connect_grpc(self._url, default_blueprint=self.layout)
+        except Exception as exc:  # the bindings raise plain RuntimeErrors
+            what = "serve the web viewer" if self.serve else "spawn the rerun viewer (no display? try --save or --serve)"
+            first_line = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise ViewerError(f"cannot {what}: {first_line}") from None
+        self._recordings.append(rec)  # keep the streams (and the server) alive
+
+    def detach(self, rec: rr.RecordingStream) -> None:
+        try:
+            rec.flush()
+        except RuntimeError as exc:  # e.g. the spawned viewer died for want of a display
+            first_line = (str(exc).strip().splitlines() or ["no answer"])[0]
+            raise ViewerError(f"the rerun viewer did not take the data ({first_line}); "
+                              "on a machine without a display use --save or --serve") from None
+
+    def finish(self) -> None:
+        if not self.serve:
+            return
+        print(f"serving {len(self._recordings)} episode(s): open the web viewer on port 9090 "
+              f"(gRPC {self._url}); Ctrl-C to stop", file=sys.stderr)
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
