@@ -41,6 +41,29 @@ def test_store_is_readable_with_plain_zarr(peg_store):
     assert list(root["meta/episode_seed"][:]) == [0, 1, 2, 3]
 
 
+PLAIN_READER = """
+import sys, numpy as np, zarr
+root = zarr.open_group(sys.argv[1], mode="r")
+ends = root["meta/episode_ends"][:]
+assert np.all(np.diff(ends) > 0) and ends[0] > 0
+for key in root["data"].array_keys():
+    assert root["data"][key].shape[0] == ends[-1], key
+assert not [m for m in sys.modules if m.split(".")[0] in ("envs", "datagen", "experts", "assets")]
+print(len(ends), ends[-1])
+"""
+
+
+def test_store_is_readable_without_project_code(peg_store):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", PLAIN_READER, str(peg_store)], capture_output=True, text=True,
+                         cwd="/", timeout=120)
+    assert out.returncode == 0, out.stderr
+    n_episodes, n_steps = map(int, out.stdout.split())
+    assert n_episodes == 4 and n_steps > 4 * 20
+
+
 def test_stored_episodes_end_in_success_and_images_show_motion(peg_store):
     root = zarr.open_group(str(peg_store), mode="r")
     ends = root["meta/episode_ends"][:]
