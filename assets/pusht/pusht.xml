@@ -19,6 +19,11 @@
     substep (pymunk space damping 0), so it is quasi-static. condim 1 everywhere: every pymunk shape
     has friction 0.
   - collision bits: block contype 1 / conaffinity 3, pusher contype 2, walls conaffinity 1.
+  - block and pusher are 50 mm tall, more than any sideways overlap (30 mm), so even a pusher
+    spawned inside the T gets a sideways contact normal and pushes it out (not a useless z normal).
+  - solref 0.02 (= 2 timesteps, the stiffest MuJoCo allows) and solimp 0.9-0.95: against a pymunk
+    re-implementation of gym-pusht, one 10 Hz push step moved the T within 3 % (median) / 7 % (p90)
+    of the reference's displacement over 384 pushes (computed here).
 
   Rendering: flat unlit colours (a purely ambient headlight, no other lights) like gym-pusht's pygame drawing; no shadows
   (nothing casts one in a 2-D world); offsamples 4 because 4x MSAA at 96 x 96 costs little and gives
@@ -65,23 +70,23 @@
     <camera name="top" pos="0.256 -0.256 1.0" xyaxes="1 0 0 0 1 0" projection="orthographic" fovy="0.512"/>
 
     <body name="table" quat="0 1 0 0">
-      <geom name="floor" class="visual" type="box" size="0.4 0.4 0.001" pos="0.256 0.256 0.016" material="background"/>
+      <geom name="floor" class="visual" type="box" size="0.4 0.4 0.001" pos="0.256 0.256 0.031" material="background"/>
 
       <!-- walls: gym-pusht's segments at 5 and 506 px with radius 2, so inner faces at 7 and 504 px.
            Collision boxes extend 50 mm outwards so nothing tunnels; the drawn strips are 4 px wide. -->
-      <geom name="wall_left" class="wall_collision" size="0.025 0.3 0.02" pos="-0.018 0.256 0"/>
-      <geom name="wall_top" class="wall_collision" size="0.3 0.025 0.02" pos="0.256 -0.018 0"/>
-      <geom name="wall_right" class="wall_collision" size="0.025 0.3 0.02" pos="0.529 0.256 0"/>
-      <geom name="wall_bottom" class="wall_collision" size="0.3 0.025 0.02" pos="0.256 0.529 0"/>
-      <geom name="wall_left_vis" class="wall_visual" size="0.002 0.2525 0.0005" pos="0.005 0.2555 0.014"/>
-      <geom name="wall_top_vis" class="wall_visual" size="0.2525 0.002 0.0005" pos="0.2555 0.005 0.014"/>
-      <geom name="wall_right_vis" class="wall_visual" size="0.002 0.2525 0.0005" pos="0.506 0.2555 0.014"/>
-      <geom name="wall_bottom_vis" class="wall_visual" size="0.2525 0.002 0.0005" pos="0.2555 0.506 0.014"/>
+      <geom name="wall_left" class="wall_collision" size="0.025 0.3 0.04" pos="-0.018 0.256 0"/>
+      <geom name="wall_top" class="wall_collision" size="0.3 0.025 0.04" pos="0.256 -0.018 0"/>
+      <geom name="wall_right" class="wall_collision" size="0.025 0.3 0.04" pos="0.529 0.256 0"/>
+      <geom name="wall_bottom" class="wall_collision" size="0.3 0.025 0.04" pos="0.256 0.529 0"/>
+      <geom name="wall_left_vis" class="wall_visual" size="0.002 0.2525 0.0005" pos="0.005 0.2555 0.029"/>
+      <geom name="wall_top_vis" class="wall_visual" size="0.2525 0.002 0.0005" pos="0.2555 0.005 0.029"/>
+      <geom name="wall_right_vis" class="wall_visual" size="0.002 0.2525 0.0005" pos="0.506 0.2555 0.029"/>
+      <geom name="wall_bottom_vis" class="wall_visual" size="0.2525 0.002 0.0005" pos="0.2555 0.506 0.029"/>
 
       <!-- goal T (visual only) at gym-pusht's goal pose (256, 256, pi/4), under everything else -->
       <body name="goal" pos="0.256 0.256 0" euler="0 0 0.785398163397">
-        <geom name="goal_bar" class="visual" type="box" size="0.060 0.015 0.0005" pos="0 0.015 0.0125" material="goal"/>
-        <geom name="goal_stem" class="visual" type="box" size="0.015 0.045 0.0005" pos="0 0.075 0.0125" material="goal"/>
+        <geom name="goal_bar" class="visual" type="box" size="0.060 0.015 0.0005" pos="0 0.015 0.0275" material="goal"/>
+        <geom name="goal_stem" class="visual" type="box" size="0.015 0.045 0.0005" pos="0 0.075 0.0275" material="goal"/>
       </body>
 
       <!-- T block: body origin = gym-pusht's block position (mid top edge of the crossbar) -->
@@ -91,13 +96,13 @@
         <joint name="block_theta" type="hinge" axis="0 0 1"/>
         <inertial pos="0 0.045 0" mass="1" diaginertia="0.003 0.003 0.003"/>
         <!-- collision: bar x [-60, 60] y [0, 30]; stem x [-15, 15] y [30, 120] (px) -->
-        <geom name="bar" type="box" size="0.060 0.015 0.010" pos="0 0.015 0" contype="1" conaffinity="3" material="block_edge"/>
-        <geom name="stem" type="box" size="0.015 0.045 0.010" pos="0 0.075 0" contype="1" conaffinity="3" material="block_edge"/>
+        <geom name="bar" type="box" size="0.060 0.015 0.025" pos="0 0.015 0" contype="1" conaffinity="3" material="block_edge"/>
+        <geom name="stem" type="box" size="0.015 0.045 0.025" pos="0 0.075 0" contype="1" conaffinity="3" material="block_edge"/>
         <!-- drawing: a 2 px outline each side of every edge (pygame fat segments), lighter fill inside -->
-        <geom name="bar_outline" class="visual" type="box" size="0.062 0.017 0.0095" pos="0 0.015 0.0005" material="block_edge"/>
-        <geom name="stem_outline" class="visual" type="box" size="0.017 0.047 0.0095" pos="0 0.075 0.0005" material="block_edge"/>
-        <geom name="bar_fill" class="visual" type="box" size="0.058 0.013 0.0003" pos="0 0.015 -0.0105" material="block_fill"/>
-        <geom name="stem_fill" class="visual" type="box" size="0.013 0.043 0.0003" pos="0 0.075 -0.0105" material="block_fill"/>
+        <geom name="bar_outline" class="visual" type="box" size="0.062 0.017 0.0235" pos="0 0.015 0.001" material="block_edge"/>
+        <geom name="stem_outline" class="visual" type="box" size="0.017 0.047 0.0235" pos="0 0.075 0.001" material="block_edge"/>
+        <geom name="bar_fill" class="visual" type="box" size="0.058 0.013 0.0003" pos="0 0.015 -0.0265" material="block_fill"/>
+        <geom name="stem_fill" class="visual" type="box" size="0.013 0.043 0.0003" pos="0 0.075 -0.0265" material="block_fill"/>
       </body>
 
       <!-- pusher: radius 15 px; huge mass so contacts do not push it back -->
@@ -105,8 +110,8 @@
         <joint name="agent_x" type="slide" axis="1 0 0"/>
         <joint name="agent_y" type="slide" axis="0 1 0"/>
         <inertial pos="0 0 0" mass="1e5" diaginertia="1e3 1e3 1e3"/>
-        <geom name="agent" type="cylinder" size="0.015 0.010" contype="2" conaffinity="0" material="agent_edge"/>
-        <geom name="agent_fill" class="visual" type="cylinder" size="0.011 0.0003" pos="0 0 -0.0105" material="agent_fill"/>
+        <geom name="agent" type="cylinder" size="0.015 0.025" contype="2" conaffinity="0" material="agent_edge"/>
+        <geom name="agent_fill" class="visual" type="cylinder" size="0.011 0.0003" pos="0 0 -0.0265" material="agent_fill"/>
       </body>
     </body>
   </worldbody>
