@@ -259,6 +259,21 @@ def video(
     out_console.print(f"wrote {out}: {frames} frames of {camera}, episode {episode}")
 
 
+@app.command()
+def export(
+    path: Path = typer.Argument(..., help="A datagen store."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+    format: str = typer.Option("hdf5", "--format", help="hdf5 (ACT's episode_<k>.hdf5 layout)."),
+) -> None:
+    """Export a store for other learners (ACT-style HDF5 episodes)."""
+    from datagen.export import FORMATS, export_hdf5
+
+    if format not in FORMATS:
+        raise ConfigError(f"unknown --format {format!r}; choose one of {', '.join(FORMATS)}")
+    count = export_hdf5(path, out)
+    out_console.print(f"wrote {count} episodes to {out}")
+
+
 def main() -> None:
     """Console entry point: user errors become one line on stderr and exit code 2."""
     try:
