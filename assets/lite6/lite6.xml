@@ -57,7 +57,7 @@
         <geom contype="1" conaffinity="1" material="black" condim="1"/>
         <!-- pads: condim 6 + torsional friction 0.05 stop a held object pivoting (grasp-stability.md §5.4) -->
         <default class="pad">
-          <geom condim="6" friction="2 0.05 0.001" solimp="0.95 0.99 0.001"/>
+          <geom condim="6" friction="2 0.05 0.001" solref="0.005 1" solimp="0.99 0.999 0.001"/>
         </default>
       </default>
       <site size="0.004" rgba="1 0.5 0 0.6" group="4"/>
@@ -153,7 +153,7 @@
     <body name="cube" pos="0.25 0 0.014">
       <freejoint name="cube"/>
       <geom name="cube" type="box" size="0.014 0.014 0.014" density="700" material="cube"
-        condim="4" friction="2 0.005 0.0001" contype="1" conaffinity="3"/>
+        condim="4" friction="2 0.005 0.0001" solref="0.005 1" contype="1" conaffinity="3"/>
     </body>
   </worldbody>
 
