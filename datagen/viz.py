@@ -42,6 +42,8 @@ PLOT_KEYS = ("observation.state", "action", "expert_action", "reward")
 #: 900 kB; PNG is 140-180 kB at 14-35 ms), visually indistinguishable at quality 90.
 IMAGE_CODECS = ("jpeg", "png", "raw")
 JPEG_QUALITY = 90
+GRPC_PORT = 9876  # rerun's defaults, so `rerun --connect` and port forwards work unchanged
+WEB_PORT = 9090
 PNG_COMPRESS_LEVEL = 1  # level 6 saves ~25 % more bytes for 2.5x the encode time
 
 
@@ -334,8 +336,8 @@ class _LiveSink:
                 # Reuses a viewer already listening on the port; finds the venv's viewer off PATH.
                 rr.spawn(default_blueprint=self.layout, executable_path=_viewer_executable(), recording=rec)
             elif self._url is None:
-                self._url = rec.serve_grpc(default_blueprint=self.layout)
-                rr.serve_web_viewer(connect_to=self._url, open_browser=False)
+                self._url = rec.serve_grpc(grpc_port=GRPC_PORT, default_blueprint=self.layout)
+                rr.serve_web_viewer(web_port=WEB_PORT, connect_to=self._url, open_browser=False)
             else:
                 rec.connect_grpc(self._url, default_blueprint=self.layout)
         except Exception as exc:  # the bindings raise plain RuntimeErrors
@@ -355,8 +357,8 @@ class _LiveSink:
     def finish(self) -> None:
         if not self.serve:
             return
-        print(f"serving {len(self._recordings)} episode(s): open the web viewer on port 9090 "
-              f"(gRPC {self._url}); Ctrl-C to stop", file=sys.stderr)
+        print(f"serving {len(self._recordings)} episode(s): open http://localhost:{WEB_PORT}/?url={self._url} "
+              f"(from another machine forward ports {WEB_PORT} and {GRPC_PORT}); Ctrl-C stops", file=sys.stderr)
         try:
             while True:
                 time.sleep(1.0)
