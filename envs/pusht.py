@@ -16,7 +16,8 @@ Observations (``obs_type``):
   (middle of the crossbar's top edge), angle wrapped to [0, 2 pi), as gym-pusht.
 - ``environment_state_agent_pos``: ``environment_state`` = the T's 8 keypoints ``[x0, y0, ... x7, y7]``
   in gym-pusht's order (crossbar corners, then stem corners), ``agent_pos`` = pusher xy.
-- ``pixels`` / ``pixels_agent_pos``: the ``top`` camera, 96 x 96 by default.
+- ``pixels`` / ``pixels_agent_pos``: the ``top`` camera (orthographic, exactly the 512 x 512 px
+  table, image rows = y), 96 x 96 by default, under this project's key layout ``pixels/top``.
 
 Reward ``clip(coverage / 0.95, 0, 1)``; success (and termination) when coverage > 0.95, where
 coverage = area(T ∩ goal T) / area(T) with shapely polygons.
@@ -229,7 +230,12 @@ class PushTEnv(MujocoTaskEnv):
 
     def _info(self, success: bool) -> dict[str, Any]:
         info = super()._info(success)
-        info["coverage"] = self._coverage  # of the latest reset or step, as gym-pusht's info
+        # gym-pusht's info keys (coverage of the latest reset or step)
+        info["coverage"] = self._coverage
+        info["pos_agent"] = self._agent_xy()
+        info["vel_agent"] = self.data.qvel[self._agent_dof] / PX_TO_M
+        info["block_pose"] = self.block_pose()
+        info["goal_pose"] = GOAL_POSE.copy()
         return info
 
     def task_state(self) -> dict[str, Any]:

@@ -196,3 +196,22 @@ def test_expert_succeeds_and_replays_exactly(seed: int) -> None:
         _, _, terminated, _, info = env_b.step(action)
         np.testing.assert_array_equal(env_b.unwrapped.get_physics_state(), state)
     assert terminated and info["is_success"]
+
+
+def test_expert_noise_varies_demos_and_is_seeded() -> None:
+    def actions(noise: float, expert_seed: int) -> np.ndarray:
+        env = PushTEnv(obs_type="environment_state_agent_pos")
+        obs, _ = env.reset(seed=4)
+        expert = PushTExpert(noise=noise)
+        expert.reset(env, expert_seed)
+        out = []
+        for _ in range(40):
+            out.append(expert.act(obs))
+            obs, *_ = env.step(out[-1])
+        return np.array(out)
+
+    clean = actions(0.0, 0)
+    np.testing.assert_array_equal(actions(0.0, 1), clean)  # no noise: the seed does not matter
+    noisy = actions(0.5, 0)
+    np.testing.assert_array_equal(actions(0.5, 0), noisy)  # noise comes from the expert's seed only
+    assert not np.array_equal(noisy, clean)
