@@ -30,7 +30,9 @@ START_ARM_POSE = np.array([0.0, -0.96, 1.16, 0.0, -0.3, 0.0])
 GRIPPER_OPEN_M = 0.058
 GRIPPER_CLOSE_M = 0.01844
 FINGER_RANGE_M = (0.021, 0.057)  # the scale saturates at both ends of the finger travel (as in ACT)
-JOINT_BOUND_SLACK_RAD = 0.05  # soft joint limits can be overshot slightly; observation bounds allow it
+# Soft joint limits give way under violent (e.g. random) commands; agent_pos bounds leave room for it.
+JOINT_BOUND_SLACK_RAD = 0.2
+GRIPPER_BOUND_SLACK = 1.0  # normalised units (~4 cm of finger travel: a pad jammed against the table)
 
 # Props (m); sizes must match assets/aloha/insertion.xml and transfer_cube.xml.
 BOX_HALF_M = 0.02
@@ -161,8 +163,9 @@ class AlohaEnv(MujocoTaskEnv):
         return np.concatenate(parts).astype(np.float32)
 
     def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        low = self.action_space.low.astype(np.float64) - JOINT_BOUND_SLACK_RAD
-        high = self.action_space.high.astype(np.float64) + JOINT_BOUND_SLACK_RAD
+        slack = np.tile(np.r_[np.full(6, JOINT_BOUND_SLACK_RAD), GRIPPER_BOUND_SLACK], 2)
+        low = self.action_space.low.astype(np.float64) - slack
+        high = self.action_space.high.astype(np.float64) + slack
         return low.astype(np.float32), high.astype(np.float32)
 
     def tcp_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
@@ -249,7 +252,8 @@ class AlohaInsertionEnv(AlohaEnv):
         }
 
     def stage(self) -> int:
-        """ACT's insertion stages; stage 4 also needs the peg's tip inside the socket."""
+        """ACT's insertion stages. Stage 3 also counts a peg that entered the mouth without grazing a
+        wall (ACT's wall contact is a proxy for that); stage 4 also needs the peg's tip inside."""
         c = self._contacts()
         lifted = not c["peg_touch_table"] and not c["socket_touch_table"]
         stage = 0
@@ -257,7 +261,7 @@ class AlohaInsertionEnv(AlohaEnv):
             stage = 1
         if c["left_touch_socket"] and c["right_touch_peg"] and lifted:
             stage = 2
-        if c["peg_touch_socket"] and lifted:
+        if (c["peg_touch_socket"] or self.peg_inside_socket()) and lifted:
             stage = 3
         if c["peg_touch_pin"] and self.peg_inside_socket():
             stage = 4

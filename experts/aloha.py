@@ -38,7 +38,7 @@ PAD_CORNERS_TCP = np.array(  # pad box corners relative to the TCP in the grippe
 PRE_GRASP_HEIGHT_M = 0.08  # approach from this far above the grasp pose
 GRIPPER_MOVE_S = 0.35  # open/close within this time at the start of a phase
 JOINT_SPEED_RAD_S = np.pi  # velocity limit of every arm joint (mink ALOHA example)
-IK_ITERATIONS = 3
+IK_ITERATIONS = 2
 
 # Transfer cube: ACT's meet point; the left hand takes the cube from the -x side, fingers vertical.
 TRANSFER_MEET = np.array([0.0, 0.5, 0.25])

@@ -31,7 +31,7 @@
         <geom contype="8" conaffinity="9"/>
       </default>
       <default class="finger">
-        <joint type="slide" axis="0 1 0" damping="0.5" armature="0.01" frictionloss="0.01"/>
+        <joint type="slide" axis="0 1 0" damping="0.5" armature="0.01" frictionloss="0.01" solreflimit="0.005 1"/>
         <!-- Pads: flat 40 x 24 mm boxes, condim 4 with torsional friction 0.05 (grasp-stability.md §5). -->
         <geom type="box" contype="8" conaffinity="9" condim="4" friction="1 0.05 0.001"
               solref="0.01 1" solimp="0.95 0.99 0.001" material="pad"/>

@@ -1,0 +1,178 @@
+"""ALOHA insertion / transfer-cube: env API, expert success, staged rewards, replay determinism."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import envs  # noqa: F401
+from envs.aloha import SOCKET_CAVITY_HALF_M, SIDES, gripper_normalize
+from envs.base import OBS_TYPES
+from experts.aloha import AlohaInsertionExpert, AlohaTransferCubeExpert
+
+INSERTION = "datagen/AlohaInsertion-v0"
+TRANSFER = "datagen/AlohaTransferCube-v0"
+EXPERTS = {INSERTION: AlohaInsertionExpert, TRANSFER: AlohaTransferCubeExpert}
+
+
+def make(env_id: str, mode: str = "random", **kwargs) -> gym.Env:
+    return gym.make(env_id, obs_type="environment_state_agent_pos", mode=mode, **kwargs)
+
+
+def run_episode(env: gym.Env, expert, seed: int) -> dict:
+    """Expert episode; records actions, rewards, states, observations and the last task state."""
+    obs, _ = env.reset(seed=seed)
+    expert.reset(env, seed)
+    out = {"actions": [], "rewards": [], "states": [env.unwrapped.get_physics_state()], "agent_pos": [obs["agent_pos"]]}
+    done, info = False, {}
+    while not done:
+        action = expert.act(obs)
+        obs, reward, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+        out["actions"].append(action)
+        out["rewards"].append(reward)
+        out["states"].append(env.unwrapped.get_physics_state())
+        out["agent_pos"].append(obs["agent_pos"])
+        out.setdefault("qpos_match", []).append(_agent_pos_matches_sim(env.unwrapped, obs["agent_pos"]))
+    out["success"] = bool(info["is_success"])
+    out["terminated"] = terminated
+    out["final_task_state"] = env.unwrapped.task_state()
+    return out
+
+
+def _agent_pos_matches_sim(u, agent_pos: np.ndarray) -> bool:
+    expected = []
+    for side in SIDES:
+        expected += [*u.data.qpos[u._arm_qpos[side]], gripper_normalize(u.data.qpos[u._finger_qpos[side][0]])]
+    return np.array_equal(agent_pos, np.asarray(expected, dtype=np.float32))
+
+
+@pytest.fixture(scope="module", params=[INSERTION, TRANSFER])
+def episode(request):
+    env = make(request.param)
+    result = run_episode(env, EXPERTS[request.param](), seed=3)
+    result["env_id"] = request.param
+    env.close()
+    return result
+
+
+@pytest.mark.parametrize("env_id", [INSERTION, TRANSFER])
+@pytest.mark.parametrize("obs_type", OBS_TYPES)
+def test_check_env(env_id: str, obs_type: str) -> None:
+    env = gym.make(env_id, obs_type=obs_type, camera_names=["top", "left_wrist"], image_size=(48, 64))
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", [INSERTION, TRANSFER])
+def test_spaces_match_the_robot(env_id: str) -> None:
+    env = make(env_id)
+    u = env.unwrapped
+    assert env.action_space.shape == (14,)
+    waist = u.model.joint("left/waist").id
+    assert env.action_space.low[0] == np.float32(u.model.jnt_range[waist, 0])
+    assert env.action_space.low[6] == 0.0 and env.action_space.high[13] == 1.0
+    assert set(u.available_cameras()) == {"top", "angle", "left_wrist", "right_wrist"}
+    assert u.n_substeps == 10 and env.metadata["render_fps"] == 50
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", [INSERTION, TRANSFER])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_expert_succeeds(env_id: str, seed: int) -> None:
+    env = make(env_id)
+    result = run_episode(env, EXPERTS[env_id](), seed)
+    assert result["success"] and result["terminated"]
+    env.close()
+
+
+def test_expert_succeeds_in_fixed_mode() -> None:
+    for env_id in (INSERTION, TRANSFER):
+        env = make(env_id, mode="fixed")
+        assert run_episode(env, EXPERTS[env_id](), seed=5)["success"]
+        env.close()
+
+
+def test_fixed_mode_ignores_the_seed() -> None:
+    env = make(INSERTION, mode="fixed")
+    a = env.reset(seed=1)[0]["environment_state"]
+    b = env.reset(seed=2)[0]["environment_state"]
+    assert np.array_equal(a, b)
+    np.testing.assert_allclose(a[[0, 1, 7, 8]], [0.15, 0.5, -0.15, 0.5], atol=1e-6)
+
+
+def test_staged_reward_reaches_each_stage_in_order(episode) -> None:
+    rewards = np.asarray(episode["rewards"])
+    assert rewards.max() == 4.0 and rewards[-1] == 4.0
+    first = [int(np.argmax(rewards >= stage)) for stage in (1, 2, 3, 4)]
+    assert all(rewards[i] >= stage for i, stage in zip(first, (1, 2, 3, 4)))
+    assert first == sorted(first)
+    assert first[0] < first[1] < first[2]  # touch, lift, then the peg enters / the left hand arrives
+    if episode["env_id"] == INSERTION:
+        assert first[2] < first[3]  # in the mouth before it reaches the pin
+    # (transfer: both left pads may close on the cube within one 20 ms step, so 3 and 4 can coincide)
+
+
+def test_insertion_success_means_the_peg_is_inside(episode) -> None:
+    if episode["env_id"] != INSERTION:
+        pytest.skip("insertion only")
+    state = episode["final_task_state"]
+    assert state["peg_touch_pin"]
+    assert np.all(np.abs(state["peg_tip_in_socket"]) <= SOCKET_CAVITY_HALF_M)
+    assert not state["peg_touch_table"] and not state["socket_touch_table"]
+
+
+def test_transfer_success_means_the_left_hand_holds_the_cube(episode) -> None:
+    if episode["env_id"] != TRANSFER:
+        pytest.skip("transfer only")
+    state = episode["final_task_state"]
+    assert state["left_grasp_box"] and not state["box_touch_table"]
+    assert state["box_pos"][2] > 0.15
+
+
+def test_joint_observations_follow_the_simulator(episode) -> None:
+    agent_pos = np.stack(episode["agent_pos"])
+    assert all(episode["qpos_match"])
+    travel = agent_pos.max(axis=0) - agent_pos.min(axis=0)
+    assert travel[[1, 2, 8, 9]].min() > 0.2  # shoulders and elbows moved
+    assert travel[6] > 0.5 and travel[13] > 0.5  # both grippers opened and closed
+
+
+def test_open_loop_replay_reproduces_the_states(episode) -> None:
+    env = make(episode["env_id"])
+    env.reset(seed=3)
+    states = [env.unwrapped.get_physics_state()]
+    for action in episode["actions"]:
+        env.step(action)
+        states.append(env.unwrapped.get_physics_state())
+    assert np.array_equal(np.stack(states), np.stack(episode["states"]))
+    env.close()
+
+
+def test_expert_follows_a_moved_cube() -> None:
+    env = make(TRANSFER, mode="fixed")
+    expert = AlohaTransferCubeExpert()
+    obs, _ = env.reset(seed=0)
+    expert.reset(env, 0)
+    u = env.unwrapped
+    info = {}
+    for step in range(400):
+        if step == 40:  # while the right hand approaches, shove the cube 4 cm aside (a disturbance)
+            adr = u.model.joint("box").qposadr[0]
+            u.data.qpos[adr : adr + 2] += [0.03, 0.03]
+            mujoco.mj_forward(u.model, u.data)
+        obs, _, terminated, truncated, info = env.step(expert.act(obs))
+        if terminated or truncated:
+            break
+    assert info["is_success"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id,target", [(INSERTION, 0.9), (TRANSFER, 0.95)])
+def test_yield_random_mode(env_id: str, target: float) -> None:
+    env, expert = make(env_id), EXPERTS[env_id]()
+    wins = sum(run_episode(env, expert, seed)["success"] for seed in range(100, 150))
+    assert wins / 50 >= target
