@@ -64,6 +64,11 @@ MIN_GAIN = 0.05
 PUSH_LINE_TOL_PX = 6.0
 SWITCH_FACTOR = 1.5  # hysteresis: keep pushing unless another contact scores 1.5x better
 WORKSPACE_MARGIN_PX = 1.0  # pusher targets stay inside [1, 511]
+#: Back-off moves tried when the pusher starts next to the T: 24 directions x 2..60 px, nearest first.
+_ESCAPE_ANGLES = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+ESCAPE_OFFSETS = np.array(
+    [[r * np.cos(a), r * np.sin(a)] for r in np.arange(2.0, 61.0, 2.0) for a in _ESCAPE_ANGLES]
+)
 
 
 # ----------------------------------------------------------------- geometry (body frame)
@@ -73,12 +78,6 @@ def point_t_distance(points: np.ndarray) -> np.ndarray:
     lo, hi = RECTS[None, :, :2], RECTS[None, :, 2:]
     gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
     return np.linalg.norm(gap, axis=2).min(axis=1)
-
-
-def nearest_t_point(point: np.ndarray) -> np.ndarray:
-    """The point of the T closest to ``point``."""
-    closest = np.clip(point[None], RECTS[:, :2], RECTS[:, 2:])
-    return closest[np.argmin(np.linalg.norm(closest - point[None], axis=1))]
 
 
 def _segments_cross_rect(a: np.ndarray, b: np.ndarray, rect: np.ndarray) -> np.ndarray:
@@ -253,21 +252,28 @@ class PushTExpert:
         goal = self._points[candidate] + self._normals[candidate] * (AGENT_RADIUS_PX + STAGING_PX)
         escape: list[np.ndarray] = []
         escape_length = 0.0
-        clearance = float(point_t_distance(start[None])[0])
-        if clearance < AGENT_RADIUS_PX + CLEARANCE_PX:  # in contact: back off along the distance gradient
-            away = start - nearest_t_point(start)
-            if np.linalg.norm(away) < 1e-6:
-                away = start - T_COG_PX
-            away /= max(np.linalg.norm(away), 1e-9)
-            step = AGENT_RADIUS_PX + INFLATE_PX - clearance
-            escape_length = step
-            start = start + away * step
-            escape = [start]
+        if point_t_distance(start[None])[0] < AGENT_RADIUS_PX + CLEARANCE_PX:  # in contact: back off first
+            point = self._escape_point(start)
+            if point is None:
+                return np.inf, []
+            escape, escape_length = [point], float(np.linalg.norm(point - start))
+            start = point
         lo, hi = WORKSPACE_MARGIN_PX, WORKSPACE_PX - WORKSPACE_MARGIN_PX
         node_world = self._to_world(pose, self._nodes)
         node_ok = np.all((node_world >= lo) & (node_world <= hi), axis=1)
         length, path = shortest_path(start, goal, self._nodes, node_ok, self._edge_ok)
         return length + escape_length, escape + path
+
+    @staticmethod
+    def _escape_point(start: np.ndarray) -> np.ndarray | None:
+        """Nearest point R + c2 clear of the T reachable without getting closer to it (body frame)."""
+        clearance = point_t_distance(start[None])[0]
+        points = start + ESCAPE_OFFSETS
+        ok = point_t_distance(points) >= AGENT_RADIUS_PX + INFLATE_PX
+        ok &= segment_t_distance(np.repeat(start[None], len(points), 0), points) >= clearance - 0.5
+        if not ok.any():
+            return None
+        return points[np.flatnonzero(ok)[0]]
 
     def _select(self, state: dict[str, Any], model: dict[str, np.ndarray]) -> tuple[int, float, list]:
         """Best candidate by gain / (path + stroke + C0) x noise factor: (index, score, body-frame path)."""
@@ -306,10 +312,16 @@ class PushTExpert:
             self._candidate, _, self._path = self._select(state, model)
             self._banned = []
             self._steps_since_plan = 0
-            if self._candidate < 0:  # nothing helps: hold still
-                return self._clip(state["agent_pos"])
+            if self._candidate < 0:  # no useful reachable contact: back off if touching, else hold
+                return self._clip(self._back_off(state))
             self._mode = "approach"
         return self._approach_target(state, model)
+
+    def _back_off(self, state: dict[str, Any]) -> np.ndarray:
+        pose = state["block_pose"]
+        start = self._to_body(pose, state["agent_pos"])
+        point = self._escape_point(start) if point_t_distance(start[None])[0] < AGENT_RADIUS_PX + INFLATE_PX else None
+        return state["agent_pos"] if point is None else self._to_world(pose, point)
 
     def _approach_target(self, state: dict[str, Any], model: dict[str, np.ndarray]) -> np.ndarray:
         pose, agent = state["block_pose"], state["agent_pos"]
