@@ -29,7 +29,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from datagen import viz_scene
+from datagen import viz_names, viz_scene
 from datagen.errors import ConfigError, DatagenError
 from datagen.store import EpisodeStore
 from datagen.tasks import get_task
@@ -58,29 +58,6 @@ class EpisodeLog:
     index: int
     frames: int
     seconds: float
-
-
-# ------------------------------------------------------------------ names
-def dimension_names(model: mujoco.MjModel, dim: int) -> list[str] | None:
-    """Actuator names when ``dim`` is the actuator count, else scalar-joint names, else None."""
-    actuators = [model.actuator(i).name for i in range(model.nu)]
-    if dim == model.nu and all(actuators):
-        return actuators
-    scalar = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
-    joints = [model.joint(j).name for j in range(model.njnt) if model.jnt_type[j] in scalar]
-    if dim == len(joints) and all(joints):
-        return joints
-    return None
-
-
-def series_names(key: str, dim: int, model: mujoco.MjModel, agent_dim: int) -> list[str]:
-    """Readable per-dimension names: model names where the dimension matches, else indices."""
-    if key == "reward":
-        return ["reward"]
-    if key == "observation.state" and 0 < agent_dim < dim:
-        agent = dimension_names(model, agent_dim) or [f"agent[{i}]" for i in range(agent_dim)]
-        return agent + [f"env[{i}]" for i in range(dim - agent_dim)]
-    return dimension_names(model, dim) or [f"{key}[{i}]" for i in range(dim)]
 
 
 # ----------------------------------------------------------------- images
@@ -190,9 +167,19 @@ def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, c
             continue
         values = np.asarray(episode[key], dtype=np.float64).reshape(frames, -1)
         entity = plot_path(key)
-        rec.log(entity, rr.SeriesLines(names=series_names(key, values.shape[1], model, agent_dim)), static=True)
+        rec.log(entity, rr.SeriesLines(names=series_names(key, values, model, poses, agent_dim)), static=True)
         rec.send_columns(entity, indexes=indexes, columns=rr.Scalars.columns(scalars=values))
     return EpisodeLog(index, frames, time.perf_counter() - started)
+
+
+def series_names(key: str, values: np.ndarray, model: mujoco.MjModel, poses: viz_scene.ScenePoses,
+                 agent_dim: int) -> list[str]:
+    """One legend name per plotted dimension (joint / actuator names where they provably apply)."""
+    if key == "reward":
+        return ["reward"]
+    if key == "observation.state":
+        return viz_names.state_names(model, values, poses.qpos, agent_dim)
+    return viz_names.action_names(model, values, poses.ctrl, prefix=key)
 
 
 def camera_path(model: mujoco.MjModel, camera: str) -> str:

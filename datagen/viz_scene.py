@@ -8,7 +8,6 @@ nothing is stepped). Height fields and SDFs are not drawn.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -32,8 +31,8 @@ STATIC_POSE_TOLERANCE = 1e-9
 
 
 def entity_part(name: str, fallback: str) -> str:
-    """A readable, safe entity path part for a MuJoCo name (empty names get ``fallback``)."""
-    return re.sub(r"[^A-Za-z0-9_\-]", "_", name) if name else fallback
+    """A MuJoCo name as one entity path part, escaped rather than mangled so names can't collide."""
+    return rr.escape_entity_path_part(name) if name else fallback
 
 
 def body_entity(model: mujoco.MjModel, body_id: int) -> str:
@@ -131,12 +130,14 @@ def log_static_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> int:
 
 @dataclass
 class ScenePoses:
-    """World poses over one episode: bodies (T, nbody, ...) and cameras (T, ncam, ...)."""
+    """World poses over one episode: bodies (T, nbody, ...), cameras (T, ncam, ...); qpos and ctrl too."""
 
     body_pos: np.ndarray
     body_quat: np.ndarray  # wxyz
     cam_pos: np.ndarray
     cam_quat: np.ndarray  # wxyz
+    qpos: np.ndarray  # (T, nq)
+    ctrl: np.ndarray  # (T, nu)
 
 
 def scene_poses(model: mujoco.MjModel, data: mujoco.MjData, states: np.ndarray,
@@ -144,12 +145,15 @@ def scene_poses(model: mujoco.MjModel, data: mujoco.MjData, states: np.ndarray,
     """Forward kinematics of each stored state (``set_state`` must run ``mj_forward``)."""
     n = len(states)
     poses = ScenePoses(np.empty((n, model.nbody, 3)), np.empty((n, model.nbody, 4)),
-                       np.empty((n, model.ncam, 3)), np.empty((n, model.ncam, 4)))
+                       np.empty((n, model.ncam, 3)), np.empty((n, model.ncam, 4)),
+                       np.empty((n, model.nq)), np.empty((n, model.nu)))
     for t, state in enumerate(states):
         set_state(state)
         poses.body_pos[t] = data.xpos
         poses.body_quat[t] = data.xquat
         poses.cam_pos[t] = data.cam_xpos
+        poses.qpos[t] = data.qpos
+        poses.ctrl[t] = data.ctrl
         for c in range(model.ncam):
             mujoco.mju_mat2Quat(poses.cam_quat[t, c], data.cam_xmat[c])
     return poses

@@ -64,10 +64,10 @@ def test_view_save_logs_cameras_plots_and_bodies(store, tmp_path):
         assert rows[f"/world/cameras/{cam}/image"] == length
         assert rows[f"/world/cameras/{cam}/depth"] == length
         assert "Pinhole:image_from_camera" in columns[f"/world/cameras/{cam}"]
-    for key in ("observation_state", "action", "expert_action", "reward"):
+    for key in ("observation.state", "action", "expert_action", "reward"):
         assert rows[f"/plots/{key}"] == length
     assert columns["/plots/action"]["SeriesLines:names"][0] == ["x", "y", "z"]  # actuator names
-    assert columns["/plots/observation_state"]["SeriesLines:names"][0][:3] == ["x", "y", "z"]
+    assert columns["/plots/observation.state"]["SeriesLines:names"][0][:3] == ["x", "y", "z"]
     assert rows[f"/world/bodies/{MOVING_BODY}"] == length
     assert "Cylinders3D:radii" in columns[f"/world/bodies/{MOVING_BODY}/peg"]
     assert columns["/__properties/episode"]["seed"] == [[int(EpisodeStore.open(store).episode_meta("seed")[1])]]
