@@ -35,7 +35,7 @@ def run_expert_episode(env: gym.Env, seed: int) -> tuple[list, list, dict]:
 
 @pytest.mark.parametrize("obs_type", OBS_TYPES)
 def test_check_env_every_obs_type(obs_type):
-    env = make(obs_type=obs_type, image_size=SMALL, camera_names=("front", "top"))
+    env = make(obs_type=obs_type, image_size=SMALL, camera_names=("front", "tool"))
     check_env(env.unwrapped, skip_render_check=True)
 
 

@@ -50,7 +50,6 @@
     <geom name="x_rail" class="visual" type="cylinder" size="0.005 0.12" pos="0 0.078 0.15" euler="0 1.5708 0" material="steel"/>
 
     <camera name="front" pos="0.1843 -0.3192 0.2581" xyaxes="0.8660 0.5000 0 -0.2868 0.4967 0.8192" fovy="43"/>
-    <camera name="top" pos="0 0 0.33" xyaxes="1 0 0 0 1 0" fovy="43"/>
 
     <!-- X carriage (1.5 kg) rides the beam; Y carriage (0.8 kg) hangs from it; Z carriage (0.3 kg) + peg (0.02 kg) -->
     <body name="carriage_x" pos="0 0.075 0.15">
@@ -67,6 +66,10 @@
           <inertial pos="0 0 -0.04" mass="0.3" diaginertia="0.0005 0.0005 0.0002"/>
           <geom class="visual" type="box" size="0.014 0.014 0.03" pos="0 0 -0.04" material="carriage_z"/>
           <geom class="visual" type="cylinder" size="0.009 0.015" pos="0 0 -0.085" material="dark"/>
+          <!-- tool camera riding the Z carriage, looking down past the peg at the tip (a top view
+               from above the gantry would see only the carriages) -->
+          <geom class="visual" type="box" size="0.006 0.006 0.006" pos="0.035 -0.035 -0.075" material="dark"/>
+          <camera name="tool" pos="0.035 -0.035 -0.075" xyaxes="0.7071 0.7071 0 -0.5902 0.5902 0.5508" fovy="60"/>
           <body name="peg" pos="0 0 -0.12" gravcomp="1">
             <geom name="peg" type="cylinder" size="0.005 0.02" mass="0.02" material="steel" condim="4" friction="0.5 0.005 0.0001"/>
             <site name="peg_tip" pos="0 0 -0.02" size="0.001" rgba="1 0 0 1" group="3"/>
