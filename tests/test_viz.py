@@ -20,11 +20,23 @@ SIZE = "96x128"
 MOVING_BODY = "peg"  # rides the three stage axes: its pose changes every step
 
 
+def scene_cameras() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Every camera of the peg-stage scene (whatever they are called), and those riding a body."""
+    env = get_task("peg_stage").make_env(obs_type="environment_state_agent_pos", camera_names=())
+    model = env.unwrapped.model
+    cameras = env.unwrapped.available_cameras()
+    env.close()
+    return cameras, tuple(c for c in cameras if model.cam_bodyid[model.camera(c).id] != 0)
+
+
+CAMERAS, MOVING_CAMERAS = scene_cameras()
+
+
 @pytest.fixture(scope="module")
 def store(tmp_path_factory) -> Path:
-    """Two peg-stage episodes with RGB and depth of two cameras."""
+    """Two peg-stage episodes with RGB and depth of every camera."""
     out = tmp_path_factory.mktemp("viz") / "peg.zarr"
-    run_cli("run", "-t", "peg_stage", "-n", "2", "-o", str(out), "--cameras", "front,top", "--depth",
+    run_cli("run", "-t", "peg_stage", "-n", "2", "-o", str(out), "--cameras", ",".join(CAMERAS), "--depth",
             "--image-size", SIZE, check=True)
     return out
 
@@ -60,10 +72,12 @@ def test_view_save_logs_cameras_plots_and_bodies(store, tmp_path):
     length = int(EpisodeStore.open(store).episode_lengths()[1])
     columns, rows = read_rrd(out)
 
-    for cam in ("front", "top"):
+    for cam in CAMERAS:
         assert rows[f"/world/cameras/{cam}/image"] == length
         assert rows[f"/world/cameras/{cam}/depth"] == length
         assert "Pinhole:image_from_camera" in columns[f"/world/cameras/{cam}"]
+    for cam in MOVING_CAMERAS:  # e.g. a tool camera: its frustum follows the body every frame
+        assert rows[f"/world/cameras/{cam}"] == length
     for key in ("observation.state", "action", "expert_action", "reward"):
         assert rows[f"/plots/{key}"] == length
     assert columns["/plots/action"]["SeriesLines:names"][0] == ["x", "y", "z"]  # actuator names
@@ -73,8 +87,9 @@ def test_view_save_logs_cameras_plots_and_bodies(store, tmp_path):
     assert columns["/__properties/episode"]["seed"] == [[int(EpisodeStore.open(store).episode_meta("seed")[1])]]
 
     kinds = archetypes(out)
-    assert "rerun.archetypes.EncodedImage" in kinds["/world/cameras/front/image"]
-    assert "rerun.archetypes.DepthImage" in kinds["/world/cameras/front/depth"]
+    assert "rerun.archetypes.EncodedImage" in kinds[f"/world/cameras/{CAMERAS[0]}/image"]
+    assert "rerun.archetypes.DepthImage" in kinds[f"/world/cameras/{CAMERAS[0]}/depth"]
+    assert "rerun.archetypes.Pinhole" in kinds[f"/world/cameras/{CAMERAS[-1]}"]
     assert "rerun.archetypes.Transform3D" in kinds[f"/world/bodies/{MOVING_BODY}"]
     assert "rerun.archetypes.Scalars" in kinds["/plots/reward"]
     assert "rerun.archetypes.Boxes3D" in kinds["/world/bodies/world/floor"]
@@ -165,7 +180,7 @@ def test_every_primitive_lands_where_mujoco_puts_it():
 
 def test_video_has_one_frame_per_step(store, tmp_path):
     out = tmp_path / "ep.mp4"
-    run_cli("video", str(store), "--episode", "1", "--camera", "top", "-o", str(out), check=True)
+    run_cli("video", str(store), "--episode", "1", "--camera", CAMERAS[-1], "-o", str(out), check=True)
     length = int(EpisodeStore.open(store).episode_lengths()[1])
     reader = imageio.get_reader(str(out))
     frames = sum(1 for _ in reader)
@@ -174,8 +189,8 @@ def test_video_has_one_frame_per_step(store, tmp_path):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["video", "{store}", "-e", "0", "-c", "nope", "-o", "{tmp}/x.mp4"], "stored cameras: front, top"),
-    (["video", "{store}", "-e", "7", "-c", "front", "-o", "{tmp}/x.mp4"], "out of range"),
+    (["video", "{store}", "-e", "0", "-c", "nope", "-o", "{tmp}/x.mp4"], f"stored cameras: {', '.join(sorted(CAMERAS))}"),
+    (["video", "{store}", "-e", "7", "-c", CAMERAS[0], "-o", "{tmp}/x.mp4"], "out of range"),
     (["view", "{store}", "-e", "9", "--save", "{tmp}/x.rrd"], "out of range"),
     (["view", "{store}", "--save", "{tmp}/x.rrd", "--serve"], "exclusive"),
     (["view", "{store}", "--save", "{tmp}/missing/x.rrd"], "not a directory"),
