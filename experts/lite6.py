@@ -68,6 +68,11 @@ class Lite6Expert:
         self._ik: IKSolver | None = None
         self._env: gym.Env | None = None
 
+    @property
+    def ik(self) -> IKSolver | None:
+        """The IK solver (created on the first reset); its ``solve_seconds`` feeds the benchmarks."""
+        return self._ik
+
     # ----------------------------------------------------------- protocol
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
         """Bind to ``env`` for a new episode (deterministic policy: the seed is unused)."""
