@@ -260,6 +260,26 @@ def video(
 
 
 @app.command()
+def render(
+    path: Path = typer.Argument(..., help="Source datagen store (left unchanged)."),
+    out: Path = typer.Option(..., "--out", "-o", help="New store with the re-rendered images."),
+    cameras: str = typer.Option(..., "--cameras", help="Comma-separated cameras to render."),
+    image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH (default the source's)."),
+    depth: bool = typer.Option(False, "--depth", help="Also render depth (metres)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output store."),
+) -> None:
+    """Re-render camera streams from the stored physics states (no re-simulation)."""
+    from datagen.render import render_store
+
+    chosen = parse_cameras(cameras, ())
+    if not chosen:
+        raise ConfigError("--cameras must name at least one camera")
+    store = render_store(path, out, chosen, parse_image_size(image_size), depth=depth, overwrite=overwrite,
+                         on_episode=lambda k: err_console.print(f"episode {k} rendered"))
+    out_console.print(f"wrote {out}: {store.n_episodes} episodes, cameras {', '.join(chosen)}")
+
+
+@app.command()
 def export(
     path: Path = typer.Argument(..., help="A datagen store."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),

@@ -140,6 +140,10 @@ class MujocoTaskEnv(gym.Env):
         """Apply one action for ``n_substeps`` physics steps."""
         self._apply_action(action)
         self._simulate()
+        # mj_step leaves positions, contacts and sensors one substep behind qpos; recompute them
+        # so observations, rewards and frames describe the state we return (and equal what
+        # set_physics_state + render gives later). It does not change the trajectory.
+        mujoco.mj_forward(self.model, self.data)
         reward, success = self._evaluate()
         terminated = bool(success and self.terminate_on_success)
         return self._observation(), float(reward), terminated, False, self._info(success)

@@ -75,3 +75,18 @@ def test_hdf5_export_has_act_layout(store_path, tmp_path):
         np.testing.assert_array_equal(f["action"][:], store.get_episode(0, ["action"])["action"])
     again = run_cli("export", str(store_path), "--out", str(out))
     assert again.returncode == 2 and "already holds" in again.stderr
+
+
+def test_render_rebuilds_images_from_physics_states(store_path, tmp_path):
+    out = tmp_path / "rerendered.zarr"
+    result = run_cli("render", str(store_path), "--out", str(out), "--cameras", "front,tool", "--image-size", "24x32")
+    assert result.returncode == 0, result.stderr
+    src, dst = EpisodeStore.open(store_path), EpisodeStore.open(out)
+    np.testing.assert_array_equal(src.episode_ends, dst.episode_ends)
+    np.testing.assert_array_equal(src.array("physics_state")[:], dst.array("physics_state")[:])
+    # Same camera, same size, same states: the frames equal those rendered during generation.
+    np.testing.assert_array_equal(src.array("observation.images.front")[:], dst.array("observation.images.front")[:])
+    tool = dst.array("observation.images.tool")[:]
+    assert tool.shape == (dst.n_steps, 24, 32, 3) and tool.std() > 1.0
+    assert dst.attrs["cameras"] == ["front", "tool"]
+    assert run_cli("verify", str(out)).returncode == 0

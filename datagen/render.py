@@ -1,0 +1,65 @@
+"""``datagen render``: new camera streams from stored physics states, without re-simulating."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from datagen.errors import ConfigError
+from datagen.store import IMAGE_PREFIXES, EpisodeStore
+from datagen.tasks import get_task
+
+
+def render_store(
+    source: Path,
+    out: Path,
+    cameras: tuple[str, ...],
+    image_size: tuple[int, int] | None = None,
+    depth: bool = False,
+    overwrite: bool = False,
+    on_episode: Callable[[int], None] | None = None,
+) -> EpisodeStore:
+    """Copy ``source`` to ``out`` with its images replaced by renders of ``cameras``.
+
+    Each frame comes from ``set_physics_state`` on the stored state (forward kinematics only),
+    so the trajectories, actions and rewards are exactly those of the source."""
+    src = EpisodeStore.open(source)
+    if Path(out).resolve() == Path(source).resolve():
+        raise ConfigError("--out must differ from the source store (the source is never modified)")
+    attrs = src.attrs
+    env_kwargs = dict(attrs["env_kwargs"])
+    if image_size is not None:
+        env_kwargs["image_size"] = list(image_size)
+    try:
+        env = get_task(attrs["task"]).make_env(obs_type="environment_state_agent_pos", camera_names=cameras,
+                                               **env_kwargs)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    base = env.unwrapped
+    new_attrs = {k: v for k, v in attrs.items() if k != "schema"}
+    new_attrs.update(cameras=list(cameras), depth=depth, env_kwargs=env_kwargs, image_size=list(base.image_size),
+                     rendered_from=str(source))
+    dst = EpisodeStore.create(Path(out), new_attrs, zarr_format=src.zarr_format, overwrite=overwrite)
+    kept = [k for k in src.data_keys() if not k.startswith(IMAGE_PREFIXES)]
+    try:
+        for index in range(src.n_episodes):
+            data = src.get_episode(index, kept)
+            frames = {cam: [] for cam in cameras}
+            depths = {cam: [] for cam in cameras} if depth else {}
+            for state in data["physics_state"]:
+                base.set_physics_state(state)
+                for cam, image in base.render_cameras().items():
+                    frames[cam].append(image)
+                for cam, image in (base.render_cameras(depth=True) if depth else {}).items():
+                    depths[cam].append(image)
+            data.update({f"observation.images.{c}": np.stack(f) for c, f in frames.items()})
+            data.update({f"observation.depth.{c}": np.stack(f) for c, f in depths.items()})
+            meta = {field: src.episode_meta(field)[index] for field in ("seed", "success", "return", "attempt")}
+            dst.add_episode(data, meta)
+            if on_episode is not None:
+                on_episode(index)
+    finally:
+        env.close()
+    return dst
