@@ -53,7 +53,8 @@
       <default class="size2"><position forcerange="-32 32"/></default>
       <default class="size3"><position forcerange="-20 20"/></default>
       <default class="finger">
-        <joint type="slide" axis="0 1 0" frictionloss="0.4" damping="60" armature="0.01" solreflimit="0.005 1"/>
+        <!-- armature 0.1 (the menagerie class value) + stiff limits: the 10 N air force overruns the end stops by 0.1 mm -->
+        <joint type="slide" axis="0 1 0" frictionloss="0.4" damping="60" solreflimit="0.005 1" solimplimit="0.95 0.99 0.001"/>
         <geom contype="1" conaffinity="1" material="black" condim="1"/>
         <!-- pads: condim 6 + torsional friction 0.05 stop a held object pivoting (grasp-stability.md §5.4) -->
         <default class="pad">
