@@ -232,6 +232,7 @@ def view(
     save: Optional[Path] = typer.Option(None, "--save", help="Write an .rrd file instead of opening a viewer."),
     serve: bool = typer.Option(False, "--serve", help="Serve the web viewer (for a remote machine); Ctrl-C stops."),
     images: str = typer.Option("jpeg", "--images", help="How camera frames are logged: jpeg, png or raw."),
+    follow: bool = typer.Option(False, "--follow", "-f", help="Keep logging episodes as a running `datagen run` commits them."),
 ) -> None:
     """Replay episodes in rerun: the 3-D scene from the physics state, cameras, state/action plots."""
     from datagen.viz import view_store
@@ -239,7 +240,7 @@ def view(
     def report(log) -> None:
         err_console.print(f"episode {log.index}: {log.frames} frames logged in {log.seconds:.2f} s")
 
-    view_store(path, episode, save=save, serve=serve, codec=images, on_episode=report)
+    view_store(path, episode, save=save, serve=serve, codec=images, follow=follow, on_episode=report)
     if save is not None:
         out_console.print(f"wrote {save} ({save.stat().st_size / 2**20:.1f} MiB); open it with `rerun {save}`")
 

@@ -19,10 +19,11 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Iterable, Protocol, Sequence
 
 import mujoco
 import numpy as np
@@ -38,14 +39,15 @@ APPLICATION_ID = "mujoco-datagen"
 IMAGE_PREFIX = "observation.images."
 DEPTH_PREFIX = "observation.depth."
 PLOT_KEYS = ("observation.state", "action", "expert_action", "reward")
-#: How camera frames are logged. JPEG: ~46 kB and ~1.3 ms per 480x640 peg-stage frame (raw is
-#: 900 kB; PNG is 140-180 kB at 14-35 ms), visually indistinguishable at quality 90.
+#: How camera frames are logged. JPEG (default) costs ~1.3 ms and ~46 kB per 480x640 frame; a
+#: 283-step ALOHA top-camera episode makes a 4.6 MiB .rrd in ~2 s, against 54 MiB / ~4-8 s raw
+#: (rerun LZ4s raw pixels) and 36 MiB / ~4.5 s PNG. Quality 90 is indistinguishable by eye.
 IMAGE_CODECS = ("jpeg", "png", "raw")
 JPEG_QUALITY = 90
-GRPC_PORT = 9876  # rerun's defaults, so `rerun --connect` and port forwards work unchanged
-WEB_PORT = 9090
 PNG_COMPRESS_LEVEL = 1  # level 6 saves ~25 % more bytes for 2.5x the encode time
-
+FOLLOW_POLL_S = 1.0  # how often --follow re-reads the store's commit point
+GRPC_PORT = 9876  # rerun's default ports, so `rerun --connect` and port forwards work unchanged
+WEB_PORT = 9090
 
 class ViewerError(DatagenError):
     """The rerun viewer could not be spawned, served or written to."""
@@ -215,40 +217,103 @@ def view_store(
     save: Path | None = None,
     serve: bool = False,
     codec: str = "jpeg",
+    follow: bool = False,
     on_episode: Callable[[EpisodeLog], None] | None = None,
+    sink: "Sink | None" = None,
+    stop: threading.Event | None = None,
 ) -> list[EpisodeLog]:
-    """Log episodes (default: the first) to a spawned viewer, an .rrd file (``save``) or a web viewer."""
+    """Log episodes (default: the first) to a spawned viewer, an .rrd file (``save``) or a web viewer.
+
+    With ``follow`` every episode committed later (e.g. by a running ``datagen run``) is logged
+    too, until Ctrl-C or ``stop``; without ``--episode`` it starts from the newest one."""
     if codec not in IMAGE_CODECS:
         raise ConfigError(f"--images must be one of {', '.join(IMAGE_CODECS)}, got {codec!r}")
     if save is not None and serve:
         raise ConfigError("--save and --serve are exclusive: write a file or serve a viewer")
+    if save is not None and follow:
+        raise ConfigError("--follow streams to a live viewer; it can't be combined with --save")
     store = EpisodeStore.open(path)
-    if store.n_episodes == 0:
-        raise ConfigError(f"{path} has no committed episodes")
-    indices = list(episodes) if episodes else [0]
+    if store.n_episodes == 0 and not follow:
+        raise ConfigError(f"{path} has no committed episodes (add --follow to wait for them)")
+    if episodes:
+        indices = list(episodes)
+    elif follow:  # the newest episode so the viewer isn't empty, then whatever comes
+        indices = [store.n_episodes - 1] if store.n_episodes else []
+    else:
+        indices = [0]
     for index in indices:
         store.episode_slice(index)  # fail on a bad index before anything is spawned or written
     attrs = store.attrs
     env = get_task(attrs["task"]).make_env(obs_type="environment_state_agent_pos", camera_names=(),
                                            **attrs.get("env_kwargs", {}))
     try:
-        model = env.unwrapped.model
-        layout = blueprint(model, stored_cameras(store), stored_depth_cameras(store),
-                           [k for k in PLOT_KEYS if k in store.data_keys()])
-        sink = _FileSink(save, layout, len(indices)) if save is not None else _LiveSink(layout, serve)
-        logs = []
+        layout = store_blueprint(env.unwrapped.model, store)
+        if sink is None:
+            sink = _FileSink(save, layout, len(indices)) if save is not None else _LiveSink(layout, serve)
+        logs: list[EpisodeLog] = []
+
+        def show(current: EpisodeStore, index: int) -> None:
+            rec = rr.RecordingStream(APPLICATION_ID)
+            sink.attach(rec)
+            logs.append(log_episode(rec, current, index, env, codec))
+            sink.detach(rec)
+            if on_episode is not None:
+                on_episode(logs[-1])
+
         with sink:
             for index in indices:
-                rec = rr.RecordingStream(APPLICATION_ID)
-                sink.attach(rec)
-                logs.append(log_episode(rec, store, index, env, codec))
-                sink.detach(rec)
-                if on_episode is not None:
-                    on_episode(logs[-1])
+                show(store, index)
             sink.finish()
+            if follow:
+                _follow(path, store.n_episodes, show, stop or threading.Event())
+            elif serve:
+                _wait_for_interrupt()
     finally:
         env.close()
     return logs
+
+
+def store_blueprint(model: mujoco.MjModel, store: EpisodeStore) -> rrb.Blueprint:
+    """The layout for a store's keys (or, before its first episode, for its configured cameras)."""
+    keys = store.data_keys()
+    if keys:
+        cameras, depth, plots = stored_cameras(store), stored_depth_cameras(store), [k for k in PLOT_KEYS if k in keys]
+    else:
+        cameras = list(store.attrs.get("cameras", []))
+        depth, plots = (cameras if store.attrs.get("depth") else []), list(PLOT_KEYS)
+    return blueprint(model, cameras, depth, plots)
+
+
+def _follow(path: Path, seen: int, show: Callable[[EpisodeStore, int], None], stop: threading.Event) -> None:
+    """Log each episode committed after the first ``seen`` ones, polling the store, until Ctrl-C / ``stop``."""
+    print(f"following {path}: new episodes are logged as they are committed; Ctrl-C stops", file=sys.stderr)
+    try:
+        while not stop.is_set():
+            store = EpisodeStore.open(path)  # re-read meta/episode_ends (the commit point)
+            for index in range(seen, store.n_episodes):
+                show(store, index)
+            seen = store.n_episodes
+            stop.wait(FOLLOW_POLL_S)
+    except KeyboardInterrupt:
+        pass
+
+
+def _wait_for_interrupt() -> None:
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+
+
+class Sink(Protocol):
+    """Where recordings go: one ``attach``/``detach`` per episode, ``finish`` once."""
+
+    def __enter__(self) -> "Sink": ...
+    def __exit__(self, *exc) -> None: ...
+    def attach(self, rec: rr.RecordingStream) -> None: ...
+    def detach(self, rec: rr.RecordingStream) -> None: ...
+    def finish(self) -> None: ...
 
 
 class _FileSink:
@@ -325,6 +390,8 @@ class _LiveSink:
             elif self._url is None:
                 self._url = rec.serve_grpc(grpc_port=GRPC_PORT, default_blueprint=self.layout)
                 rr.serve_web_viewer(web_port=WEB_PORT, connect_to=self._url, open_browser=False)
+                print(f"serving: open http://localhost:{WEB_PORT}/?url={self._url} (from another machine "
+                      f"forward ports {WEB_PORT} and {GRPC_PORT}); Ctrl-C stops", file=sys.stderr)
             else:
                 rec.connect_grpc(self._url, default_blueprint=self.layout)
         except Exception as exc:  # the bindings raise plain RuntimeErrors
@@ -342,12 +409,4 @@ class _LiveSink:
                               "on a machine without a display use --save or --serve") from None
 
     def finish(self) -> None:
-        if not self.serve:
-            return
-        print(f"serving {len(self._recordings)} episode(s): open http://localhost:{WEB_PORT}/?url={self._url} "
-              f"(from another machine forward ports {WEB_PORT} and {GRPC_PORT}); Ctrl-C stops", file=sys.stderr)
-        try:
-            while True:
-                time.sleep(1.0)
-        except KeyboardInterrupt:
-            pass
+        pass  # a live viewer needs no closing; the streams flush on detach

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import imageio.v2 as imageio
@@ -12,7 +13,7 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from conftest import run_cli
-from datagen import viz_scene
+from datagen import viz, viz_scene
 from datagen.store import EpisodeStore
 from datagen.tasks import get_task
 
@@ -201,3 +202,44 @@ def test_user_errors_are_one_line(store, tmp_path, args, needle):
     assert result.returncode == 2, result.stderr
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and needle in lines[0], result.stderr
+
+
+class MemorySink:
+    """A stand-in for the live viewer: keeps every recording in memory."""
+
+    def __init__(self) -> None:
+        self.recordings: list = []
+
+    def __enter__(self) -> "MemorySink":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+    def attach(self, rec) -> None:
+        self.recordings.append(rec.memory_recording())
+
+    def detach(self, rec) -> None:
+        rec.flush()
+
+    def finish(self) -> None:
+        pass
+
+
+def test_follow_logs_episodes_committed_while_it_runs(tmp_path):
+    out = tmp_path / "growing.zarr"
+    run_cli("run", "-t", "peg_stage", "-n", "1", "-o", str(out), "--cameras", "none", check=True)
+    sink, stop, logged = MemorySink(), threading.Event(), []
+
+    def on_episode(log) -> None:
+        logged.append(log.index)
+        if len(logged) == 2:
+            stop.set()
+
+    follower = threading.Thread(target=viz.view_store, args=(out,),
+                                kwargs=dict(follow=True, sink=sink, stop=stop, on_episode=on_episode))
+    follower.start()
+    run_cli("run", "-t", "peg_stage", "-n", "2", "-o", str(out), "--resume", check=True)
+    follower.join(timeout=30)
+    stop.set()
+    assert logged == [0, 1] and len(sink.recordings) == 2
