@@ -31,7 +31,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from datagen import viz_names, viz_scene
-from datagen.errors import ConfigError, DatagenError
+from datagen.errors import ConfigError, DatagenError, StoreError
 from datagen.store import EpisodeStore
 from datagen.tasks import get_task
 
@@ -144,6 +144,10 @@ def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, c
     agent_dim = int(np.asarray(base.agent_pos()).shape[0])
     episode = store.get_episode(index)
     frames = len(episode["physics_state"])
+    expected = base.get_physics_state().shape[0]
+    if episode["physics_state"].shape[1] != expected:
+        raise StoreError(f"{store.path}: physics_state has {episode['physics_state'].shape[1]} values per step but "
+                         f"the current {attrs.get('task')} model has {expected}; was the scene changed since?")
     indexes = time_indexes(frames, float(attrs["fps"]))
 
     rec.send_recording_name(f"{attrs.get('task')} episode {index}")
@@ -157,12 +161,15 @@ def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, c
     viz_scene.log_static_geometry(rec, model)
     poses = viz_scene.scene_poses(model, base.data, episode["physics_state"], base.set_physics_state)
     viz_scene.log_body_poses(rec, model, poses, indexes)
-    image_size = tuple(attrs.get("image_size") or base.image_size)
+    cameras = stored_cameras(store)
+    # Frusta match the stored frames (all cameras of a store share one size).
+    image_size = episode[IMAGE_PREFIX + cameras[0]].shape[1:3] if cameras else attrs.get("image_size",
+                                                                                        base.image_size)
     viz_scene.log_cameras(rec, model, poses, image_size, indexes)
-    for cam in stored_cameras(store):
-        log_rgb(rec, f"{camera_path(model, cam)}/image", episode[IMAGE_PREFIX + cam], codec, indexes)
+    for cam in cameras:
+        log_rgb(rec, f"{camera_path(cam)}/image", episode[IMAGE_PREFIX + cam], codec, indexes)
     for cam in stored_depth_cameras(store):
-        log_depth(rec, f"{camera_path(model, cam)}/depth", episode[DEPTH_PREFIX + cam], indexes)
+        log_depth(rec, f"{camera_path(cam)}/depth", episode[DEPTH_PREFIX + cam], indexes)
 
     for key in PLOT_KEYS:
         if key not in episode:
@@ -184,9 +191,9 @@ def series_names(key: str, values: np.ndarray, model: mujoco.MjModel, poses: viz
     return viz_names.action_names(model, values, poses.ctrl, prefix=key)
 
 
-def camera_path(model: mujoco.MjModel, camera: str) -> str:
-    """Entity path of a named camera."""
-    return viz_scene.camera_entity(model, model.camera(camera).id)
+def camera_path(camera: str) -> str:
+    """Entity path of a named camera (by name, so a stored camera the scene has since lost still shows)."""
+    return f"{viz_scene.CAMERAS}/{viz_scene.entity_part(camera, camera)}"
 
 
 def plot_path(key: str) -> str:
@@ -195,11 +202,10 @@ def plot_path(key: str) -> str:
 
 
 # -------------------------------------------------------------- blueprint
-def blueprint(model: mujoco.MjModel, cameras: Sequence[str], depth_cameras: Sequence[str],
-              plot_keys: Sequence[str]) -> rrb.Blueprint:
+def blueprint(cameras: Sequence[str], depth_cameras: Sequence[str], plot_keys: Sequence[str]) -> rrb.Blueprint:
     """3-D scene and metadata on the left; camera images above the plots on the right."""
-    images = [rrb.Spatial2DView(origin=camera_path(model, c), contents="$origin/image", name=c) for c in cameras]
-    images += [rrb.Spatial2DView(origin=camera_path(model, c), contents="$origin/depth", name=f"{c} depth")
+    images = [rrb.Spatial2DView(origin=camera_path(c), contents="$origin/image", name=c) for c in cameras]
+    images += [rrb.Spatial2DView(origin=camera_path(c), contents="$origin/depth", name=f"{c} depth")
                for c in depth_cameras]
     plots = {key: rrb.TimeSeriesView(origin=plot_path(key), name=key) for key in plot_keys}
     actions = [plots.pop(k) for k in ("action", "expert_action") if k in plots]
@@ -247,7 +253,7 @@ def view_store(
     env = get_task(attrs["task"]).make_env(obs_type="environment_state_agent_pos", camera_names=(),
                                            **attrs.get("env_kwargs", {}))
     try:
-        layout = store_blueprint(env.unwrapped.model, store)
+        layout = store_blueprint(store)
         if sink is None:
             sink = _FileSink(save, layout, len(indices)) if save is not None else _LiveSink(layout, serve)
         logs: list[EpisodeLog] = []
@@ -273,7 +279,7 @@ def view_store(
     return logs
 
 
-def store_blueprint(model: mujoco.MjModel, store: EpisodeStore) -> rrb.Blueprint:
+def store_blueprint(store: EpisodeStore) -> rrb.Blueprint:
     """The layout for a store's keys (or, before its first episode, for its configured cameras)."""
     keys = store.data_keys()
     if keys:
@@ -281,7 +287,7 @@ def store_blueprint(model: mujoco.MjModel, store: EpisodeStore) -> rrb.Blueprint
     else:
         cameras = list(store.attrs.get("cameras", []))
         depth, plots = (cameras if store.attrs.get("depth") else []), list(PLOT_KEYS)
-    return blueprint(model, cameras, depth, plots)
+    return blueprint(cameras, depth, plots)
 
 
 def _follow(path: Path, seen: int, show: Callable[[EpisodeStore, int], None], stop: threading.Event) -> None:
