@@ -39,6 +39,7 @@ PRE_GRASP_HEIGHT_M = 0.08  # approach from this far above the grasp pose
 GRIPPER_MOVE_S = 0.35  # open/close within this time at the start of a phase
 JOINT_SPEED_RAD_S = np.pi  # velocity limit of every arm joint (mink ALOHA example)
 IK_ITERATIONS = 2
+RETRY_GRACE_S = 0.3  # an object lost for this long into a carrying phase triggers a re-grasp
 
 # Transfer cube: ACT's meet point; the left hand takes the cube from the -x side, fingers vertical.
 TRANSFER_MEET = np.array([0.0, 0.5, 0.25])
@@ -48,7 +49,9 @@ HANDOVER_TCP_BACK_M = 0.008  # left TCP this far on the -x side of the cube cent
 SOCKET_HOLD = np.array([-0.08, 0.5, 0.2])
 PEG_GRASP_OFFSET_M = 0.03  # right hand holds the peg this far behind its centre (tip stays free)
 SOCKET_GRASP_OFFSET_M = -0.03  # left hand holds the socket on its -x half
+SOCKET_MOUTH_X_M = 0.06  # the socket's +x mouth in its own frame
 PRE_INSERT_GAP_M = 0.03  # peg tip this far outside the mouth before inserting
+PEG_STANDBY_GAP_M = 0.06  # where the peg waits (tip this far from the planned mouth) until the socket is held
 INSERT_TIP_X_M = 0.034  # insert until the tip would be here in the socket frame (pin end at 0.04)
 
 
@@ -125,12 +128,17 @@ def make_bimanual_ik() -> IKSolver:
 
 @dataclass
 class Phase:
-    """One move of one arm: duration (s), key pose from the task state, gripper opening at its end."""
+    """One move of one arm: duration (s), key pose from the task state, gripper opening at its end.
+
+    ``until`` gates the hand-off: the phase lasts at least ``duration`` and ends once it holds
+    (e.g. the other hand is ready).
+    """
 
     name: str
     duration: float
     target: Callable[[dict[str, Any]], SE3]
     gripper: float
+    until: Callable[[dict[str, Any]], bool] | None = None
 
 
 @dataclass
@@ -160,13 +168,18 @@ class ArmScript:
         """TCP target and gripper opening at time ``t``."""
         if self.index < 0:
             self.goto(self.phases[0].name, t)
-        while self.index < len(self.phases) - 1 and t >= self.t0 + self.phases[self.index].duration - 1e-9:
-            self.goto(self.phases[self.index + 1].name, self.t0 + self.phases[self.index].duration)
+        while self.index < len(self.phases) - 1 and self._phase_over(t, state):
+            self.goto(self.phases[self.index + 1].name, max(t, self.t0 + self.phases[self.index].duration))
         phase = self.phases[self.index]
         self.pose = interpolate_pose(self.start_pose, phase.target(state), progress(t, self.t0, phase.duration))
         s_grip = progress(t, self.t0, min(GRIPPER_MOVE_S, phase.duration))
         self.gripper = float(lerp(self.start_gripper, phase.gripper, s_grip))
         return self.pose, self.gripper
+
+    def _phase_over(self, t: float, state: dict[str, Any]) -> bool:
+        phase = self.phases[self.index]
+        timed_out = t >= self.t0 + phase.duration - 1e-9
+        return timed_out and (phase.until is None or phase.until(state))
 
     def elapsed(self, t: float) -> float:
         """Seconds since the active phase began."""
@@ -238,21 +251,30 @@ class AlohaTransferCubeExpert(AlohaExpert):
         def grasp(state: dict[str, Any]) -> SE3:
             return self._pick_pose("right", state["box_pos"], state["box_quat"], np.zeros(3), faces=4)
 
+        def above(state: dict[str, Any]) -> SE3:
+            return shifted(grasp(state), np.array([0, 0, PRE_GRASP_HEIGHT_M]))
+
         def lift(state: dict[str, Any]) -> SE3:
             # Cube to the meet point, hand in the orientation it grasped with (cube may sit lower if it slipped).
             offset = state["right_tcp_pos"] - state["box_pos"]
-            rotation = self._grasp_rotation.setdefault("right", self.scripts["right"].pose.rotation())
-            return SE3.from_rotation_and_translation(rotation, TRANSFER_MEET + offset)
+            return SE3.from_rotation_and_translation(self._grasp_rotation["right"], TRANSFER_MEET + offset)
 
         handover_rotation = rotation_from_axes(np.array([1.0, 0, 0]), np.array([0, 0, 1.0]))
 
-        def handover(state: dict[str, Any], standoff: float) -> SE3:
-            box = state["box_pos"] if standoff == 0.0 else TRANSFER_MEET
-            point = box + np.array([-HANDOVER_TCP_BACK_M - standoff, 0.0, 0.0])
+        def standoff(state: dict[str, Any]) -> SE3:
+            point = TRANSFER_MEET + np.array([-HANDOVER_TCP_BACK_M - HANDOVER_STANDOFF_M, 0.0, 0.0])
             return SE3.from_rotation_and_translation(handover_rotation, point)
 
+        def handover(state: dict[str, Any]) -> SE3:
+            point = state["box_pos"] + np.array([-HANDOVER_TCP_BACK_M, 0.0, 0.0])
+            return SE3.from_rotation_and_translation(handover_rotation, point)
+
+        def cube_presented(state: dict[str, Any]) -> bool:
+            right = self.scripts["right"]
+            return right.phase == "hold" and state["right_touch_box"] and not state["box_touch_table"]
+
         right = [
-            Phase("approach", 1.4, lambda s: shifted(grasp(s), np.array([0, 0, PRE_GRASP_HEIGHT_M])), 1.0),
+            Phase("approach", 1.4, above, 1.0),
             Phase("descend", 0.8, grasp, 1.0),
             Phase("close", 0.5, grasp, 0.0),
             Phase("lift", 1.4, lift, 0.0),
@@ -260,12 +282,25 @@ class AlohaTransferCubeExpert(AlohaExpert):
         ]
         left = [
             Phase("wait", 1.0, lambda s: start["left"], 0.0),
-            Phase("prepare", 3.1, lambda s: handover(s, HANDOVER_STANDOFF_M), 1.0),
-            Phase("approach", 0.9, lambda s: handover(s, 0.0), 1.0),
-            Phase("close", 0.6, lambda s: handover(s, 0.0), 0.0),
-            Phase("hold", 10.0, lambda s: handover(s, 0.0), 0.0),
+            Phase("prepare", 3.1, standoff, 1.0, until=cube_presented),
+            Phase("approach", 0.9, handover, 1.0),
+            Phase("close", 0.6, handover, 0.0),
+            Phase("hold", 10.0, handover, 0.0),
         ]
         return {"left": ArmScript(left, start["left"]), "right": ArmScript(right, start["right"])}
+
+    def _supervise(self, t: float, state: dict[str, Any]) -> None:
+        """Re-grasp a cube the right hand missed or dropped; back the left hand off after a missed take."""
+        right, left = self.scripts["right"], self.scripts["left"]
+        if right.phase == "close":
+            self._grasp_rotation["right"] = right.pose.rotation()
+        nobody_holds = not state["right_touch_box"] and not state["left_touch_box"]
+        if right.phase in ("lift", "hold") and right.elapsed(t) > RETRY_GRACE_S and nobody_holds:
+            right.goto("approach", t)
+            if left.phase not in ("wait", "prepare"):
+                left.goto("prepare", t)
+        elif left.phase == "hold" and left.elapsed(t) > RETRY_GRACE_S and not state["left_grasp_box"]:
+            left.goto("prepare", t)
 
 
 class AlohaInsertionExpert(AlohaExpert):
@@ -273,7 +308,8 @@ class AlohaInsertionExpert(AlohaExpert):
 
     def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
         def peg_grasp(state: dict[str, Any]) -> SE3:
-            return self._pick_pose("right", state["peg_pos"], state["peg_quat"], np.array([PEG_GRASP_OFFSET_M, 0, 0]), 2)
+            offset = np.array([PEG_GRASP_OFFSET_M, 0, 0])
+            return self._pick_pose("right", state["peg_pos"], state["peg_quat"], offset, 2)
 
         def socket_grasp(state: dict[str, Any]) -> SE3:
             offset = np.array([SOCKET_GRASP_OFFSET_M, 0, 0])
@@ -283,6 +319,11 @@ class AlohaInsertionExpert(AlohaExpert):
             goal = SE3.from_rotation_and_translation(SO3.identity(), SOCKET_HOLD)
             return self._held_tcp(state, "left", "socket", goal)
 
+        def peg_standby(state: dict[str, Any]) -> SE3:
+            # Peg level, on the socket's planned axis, clear of the mouth: safe while the socket is not ready.
+            centre = SOCKET_HOLD + np.array([SOCKET_MOUTH_X_M + PEG_STANDBY_GAP_M + PEG_HALF_M[0], 0.0, 0.0])
+            return self._held_tcp(state, "right", "peg", SE3.from_rotation_and_translation(SO3.identity(), centre))
+
         def peg_at(tip_x: float) -> Callable[[dict[str, Any]], SE3]:
             def target(state: dict[str, Any]) -> SE3:
                 socket = se3(state["socket_pos"], state["socket_quat"])
@@ -291,14 +332,17 @@ class AlohaInsertionExpert(AlohaExpert):
 
             return target
 
-        mouth = 0.06
+        def socket_ready(state: dict[str, Any]) -> bool:
+            held = state["left_touch_socket"] and not state["socket_touch_table"]
+            return self.scripts["left"].phase == "hold" and held
+
         up = np.array([0, 0, PRE_GRASP_HEIGHT_M])
         right = [
             Phase("approach", 1.4, lambda s: shifted(peg_grasp(s), up), 1.0),
             Phase("descend", 0.8, peg_grasp, 1.0),
             Phase("close", 0.5, peg_grasp, 0.0),
-            Phase("lift", 1.5, peg_at(mouth + PRE_INSERT_GAP_M), 0.0),
-            Phase("align", 0.5, peg_at(mouth + PRE_INSERT_GAP_M), 0.0),
+            Phase("lift", 1.3, peg_standby, 0.0, until=socket_ready),
+            Phase("align", 0.6, peg_at(SOCKET_MOUTH_X_M + PRE_INSERT_GAP_M), 0.0),
             Phase("insert", 1.2, peg_at(INSERT_TIP_X_M), 0.0),
             Phase("hold", 10.0, peg_at(INSERT_TIP_X_M), 0.0),
         ]
@@ -306,7 +350,18 @@ class AlohaInsertionExpert(AlohaExpert):
             Phase("approach", 1.4, lambda s: shifted(socket_grasp(s), up), 1.0),
             Phase("descend", 0.8, socket_grasp, 1.0),
             Phase("close", 0.5, socket_grasp, 0.0),
-            Phase("lift", 1.5, socket_hold, 0.0),
+            Phase("lift", 1.3, socket_hold, 0.0),
             Phase("hold", 10.0, socket_hold, 0.0),
         ]
         return {"left": ArmScript(left, start["left"]), "right": ArmScript(right, start["right"])}
+
+    def _supervise(self, t: float, state: dict[str, Any]) -> None:
+        """Re-grasp a dropped or missed peg / socket; park the peg while the socket is re-grasped."""
+        right, left = self.scripts["right"], self.scripts["left"]
+        if right.phase not in ("approach", "descend", "close") and right.elapsed(t) > RETRY_GRACE_S:
+            if not state["right_touch_peg"]:
+                right.goto("approach", t)
+        if left.phase in ("lift", "hold") and left.elapsed(t) > RETRY_GRACE_S and not state["left_touch_socket"]:
+            left.goto("approach", t)
+            if right.phase in ("align", "insert", "hold"):
+                right.goto("lift", t)
