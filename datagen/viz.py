@@ -142,7 +142,9 @@ def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, c
     seed = int(store.episode_meta("seed")[index])
     base.reset(seed=seed)  # anything a task sets up per episode outside the physics state
     agent_dim = int(np.asarray(base.agent_pos()).shape[0])
-    episode = store.get_episode(index)
+    image_keys = [k for k in store.data_keys() if k.startswith((IMAGE_PREFIX, DEPTH_PREFIX))]
+    # Camera streams are read one at a time below: 4 raw 480x640 streams of 400 steps are 1.5 GB.
+    episode = store.get_episode(index, [k for k in store.data_keys() if k not in image_keys])
     frames = len(episode["physics_state"])
     expected = base.get_physics_state().shape[0]
     if episode["physics_state"].shape[1] != expected:
@@ -163,13 +165,15 @@ def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, c
     viz_scene.log_body_poses(rec, model, poses, indexes)
     cameras = stored_cameras(store)
     # Frusta match the stored frames (all cameras of a store share one size).
-    image_size = episode[IMAGE_PREFIX + cameras[0]].shape[1:3] if cameras else attrs.get("image_size",
-                                                                                        base.image_size)
+    image_size = store.array(IMAGE_PREFIX + cameras[0]).shape[1:3] if cameras else attrs.get("image_size",
+                                                                                            base.image_size)
     viz_scene.log_cameras(rec, model, poses, image_size, indexes)
     for cam in cameras:
-        log_rgb(rec, f"{camera_path(cam)}/image", episode[IMAGE_PREFIX + cam], codec, indexes)
+        log_rgb(rec, f"{camera_path(cam)}/image", store.get_episode(index, [IMAGE_PREFIX + cam])[IMAGE_PREFIX + cam],
+                codec, indexes)
     for cam in stored_depth_cameras(store):
-        log_depth(rec, f"{camera_path(cam)}/depth", episode[DEPTH_PREFIX + cam], indexes)
+        log_depth(rec, f"{camera_path(cam)}/depth", store.get_episode(index, [DEPTH_PREFIX + cam])[DEPTH_PREFIX + cam],
+                  indexes)
 
     for key in PLOT_KEYS:
         if key not in episode:
