@@ -318,6 +318,7 @@ class PushTExpert:
         return self._approach_target(state, model)
 
     def _back_off(self, state: dict[str, Any]) -> np.ndarray:
+        """A point clear of the T when the pusher touches it, else where the pusher is (world px)."""
         pose = state["block_pose"]
         start = self._to_body(pose, state["agent_pos"])
         point = self._escape_point(start) if point_t_distance(start[None])[0] < AGENT_RADIUS_PX + INFLATE_PX else None
@@ -336,8 +337,11 @@ class PushTExpert:
             return self._clip(staging)
         self._steps_since_plan += 1
         if self._steps_since_plan >= REPLAN_EVERY:
-            _, self._path = self._plan(state, self._candidate)
+            length, self._path = self._plan(state, self._candidate)
             self._steps_since_plan = 0
+            if not np.isfinite(length):  # the T moved into the way: choose again
+                self._mode = "select"
+                return self._clip(self._back_off(state))
         while len(self._path) > 1 and np.linalg.norm(self._to_world(pose, self._path[0]) - agent) < WAYPOINT_TOL_PX:
             self._path.pop(0)
         waypoint = self._to_world(pose, self._path[0]) if self._path else staging
@@ -351,7 +355,7 @@ class PushTExpert:
         off_line = abs((agent - contact) @ np.array([-d[1], d[0]]))
         if stroke <= MIN_STROKE_PX or gain <= MIN_GAIN or off_line > PUSH_LINE_TOL_PX:
             return None
-        keep = gain / (stroke + STROKE_COST_PX)
+        keep = gain / (stroke + STROKE_COST_PX) * self._factor[i]  # no path: already there
         _, best_score, _ = self._select(state, model)
         if keep * SWITCH_FACTOR < best_score:
             return None
