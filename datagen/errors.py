@@ -19,3 +19,11 @@ class StoreExistsError(DatagenError):
 
 class ConfigError(DatagenError):
     """Bad generation settings (N, cameras, image size, noise, ...)."""
+
+
+class UnknownCameraError(ConfigError):
+    """A camera with no stored frames; the message lists the stored ones."""
+
+
+class ViewerError(DatagenError):
+    """The rerun viewer could not be spawned, served or written to."""

@@ -6,17 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.errors import ConfigError, DatagenError
+from datagen.errors import ConfigError, UnknownCameraError
 from datagen.store import EpisodeStore
 
 IMAGE_PREFIX = "observation.images."
 #: libx264 with yuv420p needs even sides; imageio pads up to this block size instead of failing.
 MACRO_BLOCK_PX = 2
 VIDEO_QUALITY = 8  # imageio's 0-10 scale; 8 keeps checker floors free of blocking
-
-
-class UnknownCameraError(DatagenError):
-    """A camera with no stored frames; the message lists the stored ones."""
 
 
 def episode_frames(store: EpisodeStore, episode: int, camera: str) -> np.ndarray:

@@ -31,7 +31,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from datagen import viz_names, viz_scene
-from datagen.errors import ConfigError, DatagenError, StoreError
+from datagen.errors import ConfigError, StoreError, ViewerError
 from datagen.store import EpisodeStore
 from datagen.tasks import get_task
 
@@ -48,10 +48,6 @@ PNG_COMPRESS_LEVEL = 1  # level 6 saves ~25 % more bytes for 2.5x the encode tim
 FOLLOW_POLL_S = 1.0  # how often --follow re-reads the store's commit point
 GRPC_PORT = 9876  # rerun's default ports, so `rerun --connect` and port forwards work unchanged
 WEB_PORT = 9090
-
-class ViewerError(DatagenError):
-    """The rerun viewer could not be spawned, served or written to."""
-
 
 @dataclass
 class EpisodeLog:
