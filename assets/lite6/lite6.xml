@@ -18,10 +18,14 @@
 <mujoco model="lite6_pick">
   <compiler angle="radian" autolimits="true"/>
   <!-- 1/480 s so that 16 substeps are exactly one 30 Hz control period.
+       Euler, not the menagerie's implicitfast: with implicitfast a held cube slid 5-9 mm along the pads
+       during a 0.25 m lift (growing with arm speed, unchanged by friction, condim or noslip); with Euler
+       0.5-0.8 mm (measured). Euler still integrates joint damping implicitly; kv 60 keeps the
+       servos' explicit damping stable (see the default class).
        Elliptic cone + impratio 10: 16x less creep of a held object than the defaults (grasp-stability.md §4).
        Arm bodies use gravcomp: the real xArm controller compensates gravity, so a joint target is
        reached without the few-mm sag a bare position servo would show. -->
-  <option timestep="0.0020833333333333333" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <option timestep="0.0020833333333333333" integrator="Euler" cone="elliptic" impratio="10"/>
   <visual>
     <!-- offsamples 0 + 1024 shadow map: ~2.5x cheaper frames than the defaults (DESIGN.md §3),
          still with the contact shadow that tells height on the 240x320 images. -->
@@ -45,8 +49,12 @@
 
   <default>
     <default class="lite6">
+      <!-- kv 60, not the menagerie's 200: kv sits inside the force clamp, so while a fast move saturates
+           the clamp it acts explicitly, and h kv / I = 4.2 on the light wrist (I = 0.1 kg m^2) locked it
+           into a +-20 N m chatter at the step rate (measured). kv 60 keeps h kv / I < 2 on every joint
+           and is still >= critically damped for kp 2000 (2 sqrt(kp I) = 28..63). -->
       <joint axis="0 0 1" damping="1" armature="0.1"/>
-      <position kp="2000" kv="200"/>
+      <position kp="2000" kv="60"/>
       <!-- arm geoms (contype 2, conaffinity 0) touch the table and the cube, never each other -->
       <geom contype="2" conaffinity="0" material="white"/>
       <default class="size1"><position forcerange="-50 50"/></default>
