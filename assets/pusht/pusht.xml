@@ -23,11 +23,13 @@
     spawned inside the T gets a sideways contact normal and pushes it out (not a useless z normal).
   - solref 0.02 (= 2 timesteps, the stiffest MuJoCo allows) and solimp 0.9-0.95: against a pymunk
     re-implementation of gym-pusht, one 10 Hz push step moved the T within 3 % (median) / 7 % (p90)
-    of the reference's displacement over 384 pushes (computed here).
+    of the reference's displacement over 384 pushes, and expert demos recorded here and replayed
+    open loop there ended within 0.27 px / 0.21 deg (median, 20 seeds; computed here).
 
-  Rendering: flat unlit colours (a purely ambient headlight, no other lights) like gym-pusht's pygame drawing; no shadows
-  (nothing casts one in a 2-D world); offsamples 4 because 4x MSAA at 96 x 96 costs little and gives
-  the soft edges of gym-pusht's downscaled image. Orthographic top camera covering exactly 512 x 512 px.
+  Rendering: flat unlit colours (a purely ambient headlight, no other lights) like gym-pusht's
+  pygame drawing; no shadows (nothing casts one in a 2-D world); offsamples 4 because 4x MSAA at
+  96 x 96 costs little (about 1 ms a frame here) and gives the soft edges of gym-pusht's downscaled
+  image. Camera "top": orthographic, straight down, covering exactly the 512 x 512 px table.
 -->
 <mujoco model="pusht">
   <compiler angle="radian" autolimits="true"/>
