@@ -80,6 +80,28 @@ def test_spaces_match_the_robot(env_id: str) -> None:
     env.close()
 
 
+def test_start_pose_matches_act_forward_kinematics() -> None:
+    # ACT's ee_sim_env.py mocap start = gripper_link at the start pose: (-+0.31718881, 0.5, 0.29525084).
+    env = make(TRANSFER)
+    env.reset(seed=0)
+    u = env.unwrapped
+    for side, x in (("left", -0.31718881), ("right", 0.31718881)):
+        np.testing.assert_allclose(u.data.xpos[u.model.body(f"{side}/gripper_link").id], [x, 0.5, 0.29525084], atol=1e-6)
+    env.close()
+
+
+def test_props_rest_where_spawned() -> None:
+    env = make(INSERTION)
+    obs, _ = env.reset(seed=4)
+    hold = np.concatenate([np.r_[env.unwrapped.joint_positions(s), 0.0] for s in SIDES]).astype(np.float32)
+    for _ in range(25):
+        obs2, reward, *_ = env.step(hold)
+    np.testing.assert_allclose(obs2["environment_state"], obs["environment_state"], atol=2e-3)
+    assert reward == 0.0
+    np.testing.assert_allclose(obs2["agent_pos"], obs["agent_pos"], atol=1e-2)  # arms hold their pose
+    env.close()
+
+
 @pytest.mark.parametrize("env_id", [INSERTION, TRANSFER])
 @pytest.mark.parametrize("seed", [0, 1])
 def test_expert_succeeds(env_id: str, seed: int) -> None:
