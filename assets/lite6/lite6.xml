@@ -80,8 +80,11 @@
     <geom name="table" type="box" size="0.45 0.6 0.02" pos="0.25 0 -0.02" material="table" contype="1" conaffinity="3"/>
     <geom name="table_leg" type="box" size="0.35 0.5 0.35" pos="0.25 0 -0.39" rgba="0.5 0.45 0.38 1" contype="0" conaffinity="0"/>
 
-    <!-- third-person camera of gym_xarmlite6 (side_cam: 1.2 m in front, 25 deg down), D435 RGB fovy -->
-    <camera name="side" pos="1.2 0 0.4" quat="0.5610 0.4305 0.4305 0.5610" fovy="43.04"/>
+    <!-- third-person cameras, D435 RGB fovy. side: front-right, 1.2 m from the workspace centre,
+         18 deg down, so the fingers and the cube stay visible while the arm is above it.
+         front: gym_xarmlite6's side_cam (1.2 m straight ahead, 25 deg down), where the arm hides the cube. -->
+    <camera name="side" pos="0.80 -1.00 0.55" xyaxes="0.8499 0.5269 0 -0.1619 0.2612 0.9516" fovy="43.04"/>
+    <camera name="front" pos="1.2 0 0.4" quat="0.5610 0.4305 0.4305 0.5610" fovy="43.04"/>
 
     <body name="link_base" childclass="lite6">
       <inertial pos="-0.00829545 3.26357e-05 0.0631195" mass="1.65394" diaginertia="0.004 0.004 0.003"/>
