@@ -34,9 +34,12 @@ CLOSE_TIMEOUT_S = 0.6
 LOST_M = 0.04  # cube centre this far from the TCP during the lift = dropped
 #: IK joint-speed cap (rad/s): below the Lite6's 180 deg/s joint limit, so the servo lag stays small.
 JOINT_SPEED_RADPS = 2.5
-#: Posture cost keeps the elbow-up, wrist-down branch of the home pose.
-POSTURE_COST = 1e-2
+#: Posture cost keeps the elbow-up, wrist-down branch of the home pose; 1e-2 biased the TCP by 4 mm near the base.
+POSTURE_COST = 1e-3
 IK_ITERATIONS = 20
+#: The IK runs on from its own last solution (smooth targets); it restarts from the measured joints
+#: when they are this far from it (rad), e.g. when the expert labels another policy's rollout.
+RESYNC_RAD = 0.3
 TOP_DOWN = SO3.from_matrix(np.diag([1.0, -1.0, -1.0]))  # tool z down, tool x = world x (home)
 
 
@@ -105,6 +108,8 @@ class Lite6Expert:
     def act(self, obs: Any) -> np.ndarray:
         """Joint targets (rad) + gripper command for the current state."""
         state = self._env.unwrapped.task_state()
+        if np.max(np.abs(state["q"] - self._ik.q[self._arm_qpos])) > RESYNC_RAD:
+            self._sync_ik(state["q"])
         gripper = self._update_phase(state)
         target = self._segment.sample(self._t)
         q = self._ik.solve({"tcp": target})
