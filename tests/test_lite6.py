@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from mink.lie import SE3
 
 import envs  # noqa: F401  (registers the ids)
 from envs.base import OBS_TYPES
@@ -44,9 +45,9 @@ def hold_home(env: gym.Env, gripper: float, steps: int) -> None:
         env.step(np.append(HOME_QPOS, gripper).astype(np.float32))
 
 
-def run_expert(env: gym.Env, seed: int) -> tuple[list[dict], list[float], dict]:
+def run_expert(env: gym.Env, seed: int, expert: Lite6Expert | None = None) -> tuple[list[dict], list[float], dict]:
     """One expert episode: observations (after each step), rewards, last info."""
-    expert = Lite6Expert()
+    expert = expert or Lite6Expert()
     obs, info = env.reset(seed=seed)
     expert.reset(env, seed)
     observations, rewards = [obs], []
@@ -217,17 +218,25 @@ class _SubstepStages(Lite6LiftEnv):
             self.stages.append(self.task_state()["stage"])
 
 
+class _OffCentreExpert(Lite6Expert):
+    """The expert aiming 4 mm off the cube centre along the closing axis, so one pad lands first."""
+
+    def _cube_pose(self, state, dz):
+        pose = super()._cube_pose(state, dz)
+        offset = pose.rotation().as_matrix() @ np.array([0.0, 0.004, 0.0])
+        return SE3.from_rotation_and_translation(pose.rotation(), pose.translation() + offset)
+
+
 def test_reward_passes_stages_in_order_in_an_expert_episode() -> None:
     env = gym.wrappers.TimeLimit(_SubstepStages(obs_type="environment_state_agent_pos", mode="random"), 150)
     env.unwrapped.stages = []
-    _, rewards, info = run_expert(env, seed=1)
+    _, rewards, info = run_expert(env, seed=1, expert=_OffCentreExpert())
     assert info["is_success"] and rewards[-1] == 5.0
-    # Both pads land within one 33 ms control step; at the 2 ms physics rate one lands first.
     stages = [int(s) for s in env.unwrapped.stages if s >= 2]
     assert [s for i, s in enumerate(stages) if i == 0 or s != stages[i - 1]] == [2, 3, 4, 5]
     # Before any contact the reward is the 0..1 reach shaping, and it rises as the TCP nears the cube.
     reach = [r for r in rewards if r < 2]
     assert 0.0 < reach[0] < 0.5 < reach[-1] < 1.0
-    # At the control rate the stages never go back once the grasp holds.
-    held = [r for r in rewards if r >= 3]
-    assert held == sorted(held)
+    # At the control rate too the stages come in order and never go back.
+    contact = [r for r in rewards if r >= 2]
+    assert contact == sorted(contact) and {2.0, 3.0, 4.0, 5.0} <= set(contact)
