@@ -54,7 +54,8 @@ def measure(task: str, mode: str, n: int, base_seed: int, render: bool = False) 
         f"lite6 {task:5s} {mode:6s} verified {verified}/{n} ({100 * verified / n:.0f} %)  "
         f"rollout success {rollout_ok}/{n}  steps/episode {steps / n:.0f}  "
         f"per episode: rollout {rollout_s / n:.2f} s, replay {replay_s / n:.2f} s  "
-        f"per expert step: IK {1e3 * ik_s / steps:.2f} ms, rest (physics, readings) {1e3 * (rollout_s - ik_s) / steps:.2f} ms"
+        f"per expert step: IK {1e3 * ik_s / steps:.2f} ms, "
+        f"rest (physics, readings) {1e3 * (rollout_s - ik_s) / steps:.2f} ms"
     )
     if failures:
         print("  failed (seed, rollout success, replay success, states):", failures)

@@ -15,6 +15,12 @@ Reward (0-5, as gym_xarmlite6): 0..1 shaped by the TCP-cube distance, 2 one pad 
 3 both pads, 4 both pads and the cube off the table, 5 both pads and the cube centre more than
 20 cm above the table top. :class:`Lite6GraspEnv` succeeds at stage 4, :class:`Lite6LiftEnv`
 at stage 5. :class:`NormalizedJoints` maps joint actions/observations to [-1, 1].
+
+Modes: ``fixed`` (cube at ``FIXED_CUBE``) and ``random`` (x, y, yaw uniform in the ranges below).
+Cameras: ``side`` (third person, front-right), ``wrist`` (on the flange, looking past the
+fingers), both 240x320 by default, plus ``front`` (gym_xarmlite6's frontal view).
+
+    env = NormalizedJoints(gym.make("datagen/Lite6Lift-v0", mode="random"))
 """
 
 from __future__ import annotations
@@ -160,10 +166,8 @@ class Lite6Env(MujocoTaskEnv):
         return low.astype(np.float32), high.astype(np.float32)
 
     def _touching(self, geom_a: int, geom_b: int) -> bool:
-        for contact in self.data.contact[: self.data.ncon]:
-            if {contact.geom1, contact.geom2} == {geom_a, geom_b}:
-                return True
-        return False
+        pairs = np.sort(self.data.contact.geom[: self.data.ncon], axis=1)
+        return bool(np.any((pairs[:, 0] == min(geom_a, geom_b)) & (pairs[:, 1] == max(geom_a, geom_b))))
 
     def task_state(self) -> dict[str, Any]:
         """TCP and cube poses, finger positions, pad/table contacts, lift height, stage."""

@@ -43,10 +43,6 @@ RESYNC_RAD = 0.3
 TOP_DOWN = SO3.from_matrix(np.diag([1.0, -1.0, -1.0]))  # tool z down, tool x = world x (home)
 
 
-def _wrap(angle: float) -> float:
-    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
-
-
 def grasp_yaw(cube_yaw: float, current_yaw: float) -> float:
     """Tool yaw aligned with a cube face (every 90 deg) closest to ``current_yaw``."""
     k = np.round((current_yaw - cube_yaw) / (np.pi / 2.0))
