@@ -240,3 +240,19 @@ def test_reward_passes_stages_in_order_in_an_expert_episode() -> None:
     # At the control rate too the stages come in order and never go back.
     contact = [r for r in rewards if r >= 2]
     assert contact == sorted(contact) and {2.0, 3.0, 4.0, 5.0} <= set(contact)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("mode", ("fixed", "random"))
+def test_verified_yield(env_id: str, mode: str) -> None:
+    """Factory criterion on 50 seeds: rollout success, open-loop replay success, identical states."""
+    from datagen.rollout import compare_states, replay_actions
+    from datagen.rollout import run_expert as factory_rollout
+
+    env_a, expert, verified = make(env_id, mode=mode), Lite6Expert(), 0
+    for seed in range(50):
+        rollout = factory_rollout(env_a, expert, seed)
+        replay = replay_actions(make(env_id, mode=mode, camera_names=()), seed, rollout.actions)
+        verified += rollout.success and replay.success and compare_states(rollout.physics_states, replay.physics_states) is None
+    assert verified >= 48  # >= 95 %
