@@ -196,6 +196,7 @@ class AlohaEnv(MujocoTaskEnv):
             state[f"{s}_joints"] = self.joint_positions(s)
             state[f"{s}_gripper"] = self.gripper_opening(s)
             state[f"{s}_tcp_pos"], state[f"{s}_tcp_quat"] = pos, quat
+            state[f"{s}_base_pos"] = self.data.xpos[self.model.body(f"{s}/base_link").id].copy()
         return state
 
 

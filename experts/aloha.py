@@ -11,7 +11,7 @@ turns both TCP targets into 12 joint targets; the expert acts only through the e
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import gymnasium as gym
@@ -30,7 +30,9 @@ from envs.aloha import (
 from experts.ik import FrameSpec, IKSolver, joint_qpos_indices
 from experts.paths import interpolate_pose, lerp, pose, progress
 
-PICK_PITCH_RAD = np.deg2rad(60.0)  # tool axis 60 deg below horizontal when picking (ACT's pick tilt)
+# Tool axis 75 deg below the horizontal when picking: steeper than ACT's 60 deg so the wrist angle
+# stays clear of the wrist singularity (forearm roll parallel to wrist rotate) at the grasp.
+PICK_PITCH_RAD = np.deg2rad(75.0)
 PAD_CLEARANCE_M = 0.004  # lowest pad corner this far above the table while grasping
 PAD_CORNERS_TCP = np.array(  # pad box corners relative to the TCP in the gripper frame (vx300s.xml)
     [[dx, dy, dz] for dx in (-0.05, 0.01) for dy in (-0.005, 0.005) for dz in (-0.012, 0.012)]
@@ -38,7 +40,7 @@ PAD_CORNERS_TCP = np.array(  # pad box corners relative to the TCP in the grippe
 PRE_GRASP_HEIGHT_M = 0.08  # approach from this far above the grasp pose
 GRIPPER_MOVE_S = 0.35  # open/close within this time at the start of a phase
 JOINT_SPEED_RAD_S = np.pi  # velocity limit of every arm joint (mink ALOHA example)
-IK_ITERATIONS = 2
+IK_ITERATIONS = 1  # targets move <= ~7 mm per tick: one Gauss-Newton step tracks them to ~0.4 mm (mean)
 RETRY_GRACE_S = 0.3  # an object lost for this long into a carrying phase triggers a re-grasp
 
 # Transfer cube: ACT's meet point; the left hand takes the cube from the -x side, fingers vertical.
@@ -63,16 +65,20 @@ def rotation_from_axes(approach: np.ndarray, fingers: np.ndarray) -> SO3:
     return SO3.from_matrix(np.column_stack([x, y, np.cross(x, y)]))
 
 
-def pick_rotation(side: str, object_quat: np.ndarray, symmetric_faces: int = 2) -> SO3:
-    """Top-down-tilted pick: tool along an object face axis (closest to the arm's reach), pitched down."""
+def face_heading(side: str, object_quat: np.ndarray, symmetric_faces: int = 2) -> np.ndarray:
+    """Horizontal object face axis (x, or x/y for a cube) closest to the arm's forward direction."""
     forward = np.array([1.0, 0.0, 0.0]) if side == "left" else np.array([-1.0, 0.0, 0.0])
     axes = SO3(np.asarray(object_quat)).normalize().as_matrix()
     candidates = [axes[:, 0], -axes[:, 0]] + ([axes[:, 1], -axes[:, 1]] if symmetric_faces == 4 else [])
     heading = max((np.array([c[0], c[1], 0.0]) for c in candidates), key=lambda c: np.dot(c, forward))
-    heading /= np.linalg.norm(heading)
-    approach = np.cos(PICK_PITCH_RAD) * heading - np.sin(PICK_PITCH_RAD) * np.array([0.0, 0.0, 1.0])
-    fingers = np.cross(np.array([0.0, 0.0, 1.0]), heading)
-    return rotation_from_axes(approach, fingers)
+    return heading / np.linalg.norm(heading)
+
+
+def pick_rotation(heading: np.ndarray) -> SO3:
+    """Tool pitched ``PICK_PITCH_RAD`` below the horizontal ``heading``, fingers horizontal across it."""
+    up = np.array([0.0, 0.0, 1.0])
+    approach = np.cos(PICK_PITCH_RAD) * heading - np.sin(PICK_PITCH_RAD) * up
+    return rotation_from_axes(approach, np.cross(up, heading))
 
 
 def grasp_height(rotation: SO3, centre_z: float) -> float:
@@ -152,7 +158,6 @@ class ArmScript:
     t0: float = 0.0
     start_pose: SE3 | None = None
     start_gripper: float = 0.0
-    ends: list[float] = field(default_factory=list)
 
     @property
     def phase(self) -> str:
@@ -229,10 +234,23 @@ class AlohaExpert:
         return np.clip(action, space.low, space.high).astype(np.float32)
 
     # ------------------------------------------------------------ key-pose helpers
-    def _pick_pose(self, side: str, pos: np.ndarray, quat: np.ndarray, offset: np.ndarray, faces: int) -> SE3:
-        """Grasp pose over an object: tilted pick rotation, TCP at ``pos + R offset``, pads above the table."""
-        rotation = pick_rotation(side, quat, faces)
+    def _pick_pose(
+        self, state: dict[str, Any], side: str, obj: str, offset: np.ndarray, faces: int, along_reach: bool = False
+    ) -> SE3:
+        """Grasp pose on an object: TCP at ``pos + R offset``, pads above the table, tool across a face pair.
+
+        ``along_reach`` heads the tool along the base-to-object line instead (no yaw relative to the
+        arm's plane): used for the long approach, which crosses the wrist singularity (forearm roll
+        parallel to wrist rotate), where any relative yaw makes the two rolls spin against each other.
+        """
+        pos, quat = state[f"{obj}_pos"], state[f"{obj}_quat"]
         point = pos + SO3(np.asarray(quat)).normalize().as_matrix() @ offset
+        if along_reach:
+            reach = point - state[f"{side}_base_pos"]
+            heading = np.array([reach[0], reach[1], 0.0]) / np.linalg.norm(reach[:2])
+        else:
+            heading = face_heading(side, quat, faces)
+        rotation = pick_rotation(heading)
         point[2] = grasp_height(rotation, point[2])
         return SE3.from_rotation_and_translation(rotation, point)
 
@@ -249,10 +267,11 @@ class AlohaTransferCubeExpert(AlohaExpert):
 
     def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
         def grasp(state: dict[str, Any]) -> SE3:
-            return self._pick_pose("right", state["box_pos"], state["box_quat"], np.zeros(3), faces=4)
+            return self._pick_pose(state, "right", "box", np.zeros(3), faces=4)
 
         def above(state: dict[str, Any]) -> SE3:
-            return shifted(grasp(state), np.array([0, 0, PRE_GRASP_HEIGHT_M]))
+            pose_ = self._pick_pose(state, "right", "box", np.zeros(3), faces=4, along_reach=True)
+            return shifted(pose_, np.array([0, 0, PRE_GRASP_HEIGHT_M]))
 
         def lift(state: dict[str, Any]) -> SE3:
             # Cube to the meet point, hand in the orientation it grasped with (cube may sit lower if it slipped).
@@ -307,13 +326,18 @@ class AlohaInsertionExpert(AlohaExpert):
     """Right hand picks the peg, left the socket; meet, align the peg with the socket axis, insert."""
 
     def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
+        peg_offset = np.array([PEG_GRASP_OFFSET_M, 0, 0])
+        socket_offset = np.array([SOCKET_GRASP_OFFSET_M, 0, 0])
+        up = np.array([0, 0, PRE_GRASP_HEIGHT_M])
+
         def peg_grasp(state: dict[str, Any]) -> SE3:
-            offset = np.array([PEG_GRASP_OFFSET_M, 0, 0])
-            return self._pick_pose("right", state["peg_pos"], state["peg_quat"], offset, 2)
+            return self._pick_pose(state, "right", "peg", peg_offset, 2)
 
         def socket_grasp(state: dict[str, Any]) -> SE3:
-            offset = np.array([SOCKET_GRASP_OFFSET_M, 0, 0])
-            return self._pick_pose("left", state["socket_pos"], state["socket_quat"], offset, 2)
+            return self._pick_pose(state, "left", "socket", socket_offset, 2)
+
+        def above(side: str, obj: str, offset: np.ndarray) -> Callable[[dict[str, Any]], SE3]:
+            return lambda state: shifted(self._pick_pose(state, side, obj, offset, 2, along_reach=True), up)
 
         def socket_hold(state: dict[str, Any]) -> SE3:
             goal = SE3.from_rotation_and_translation(SO3.identity(), SOCKET_HOLD)
@@ -336,9 +360,8 @@ class AlohaInsertionExpert(AlohaExpert):
             held = state["left_touch_socket"] and not state["socket_touch_table"]
             return self.scripts["left"].phase == "hold" and held
 
-        up = np.array([0, 0, PRE_GRASP_HEIGHT_M])
         right = [
-            Phase("approach", 1.4, lambda s: shifted(peg_grasp(s), up), 1.0),
+            Phase("approach", 1.4, above("right", "peg", peg_offset), 1.0),
             Phase("descend", 0.8, peg_grasp, 1.0),
             Phase("close", 0.5, peg_grasp, 0.0),
             Phase("lift", 1.3, peg_standby, 0.0, until=socket_ready),
@@ -347,7 +370,7 @@ class AlohaInsertionExpert(AlohaExpert):
             Phase("hold", 10.0, peg_at(INSERT_TIP_X_M), 0.0),
         ]
         left = [
-            Phase("approach", 1.4, lambda s: shifted(socket_grasp(s), up), 1.0),
+            Phase("approach", 1.4, above("left", "socket", socket_offset), 1.0),
             Phase("descend", 0.8, socket_grasp, 1.0),
             Phase("close", 0.5, socket_grasp, 0.0),
             Phase("lift", 1.3, socket_hold, 0.0),

@@ -174,6 +174,17 @@ def test_open_loop_replay_reproduces_the_states(episode) -> None:
     env.close()
 
 
+def test_expert_actions_do_not_depend_on_earlier_episodes() -> None:
+    # The factory hands one expert many attempts, in any order across workers.
+    env = make(TRANSFER)
+    used = AlohaTransferCubeExpert()
+    run_episode(env, used, seed=8)
+    again = run_episode(env, used, seed=9)["actions"]
+    fresh = run_episode(env, AlohaTransferCubeExpert(), seed=9)["actions"]
+    assert np.array_equal(np.stack(again), np.stack(fresh))
+    env.close()
+
+
 def test_expert_follows_a_moved_cube() -> None:
     env = make(TRANSFER, mode="fixed")
     expert = AlohaTransferCubeExpert()
