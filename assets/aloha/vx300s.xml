@@ -68,8 +68,10 @@
                   <!-- Tool centre point: between the jaws, 10 mm in from the pads' distal end (pads span x 0.064-0.124). -->
                   <site name="tcp" pos="0.1137 0 0" size="0.004" rgba="1 0.5 0 1" group="4"/>
                   <body name="camera_focus" pos="0.15 0 0.01"/>
-                  <!-- ACT wrist camera: 10 cm behind and 16 cm above the wrist flange, aimed at camera_focus. -->
-                  <camera name="wrist" pos="-0.1 0 0.16" xyaxes="0 -1 0 0.5145 0 0.8575" fovy="20"/>
+                  <!-- Wrist camera where ACT puts it (10 cm behind, 16 cm above the flange, aimed at camera_focus),
+                       with the real ALOHA wrist camera's 58 deg vertical field of view (menagerie; the D405)
+                       instead of ACT's 20 deg, which sees little more than the held object. -->
+                  <camera name="wrist" pos="-0.1 0 0.16" xyaxes="0 -1 0 0.5145 0 0.8575" fovy="58"/>
                   <!-- Fingers slide in y; pad inner face at |q| - 18 mm: gap 6 mm closed (q 0.021), 78 mm open (q 0.057). -->
                   <body name="left_finger_link" pos="0.0687 0 0" gravcomp="1">
                     <joint name="left_finger" class="finger" range="0.021 0.057"/>
