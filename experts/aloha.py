@@ -309,12 +309,13 @@ class AlohaTransferCubeExpert(AlohaExpert):
         return {"left": ArmScript(left, start["left"]), "right": ArmScript(right, start["right"])}
 
     def _supervise(self, t: float, state: dict[str, Any]) -> None:
-        """Re-grasp a cube the right hand missed or dropped; back the left hand off after a missed take."""
+        """Re-grasp a cube the right hand dropped or missed; back the left hand off after a missed take."""
         right, left = self.scripts["right"], self.scripts["left"]
         if right.phase == "close":
             self._grasp_rotation["right"] = right.pose.rotation()
-        nobody_holds = not state["right_touch_box"] and not state["left_touch_box"]
-        if right.phase in ("lift", "hold") and right.elapsed(t) > RETRY_GRACE_S and nobody_holds:
+        # Lost = back on the table with no hand on it (a contact flicker in the air is not a loss).
+        lost = state["box_touch_table"] and not state["right_touch_box"] and not state["left_touch_box"]
+        if right.phase in ("lift", "hold") and right.elapsed(t) > RETRY_GRACE_S and lost:
             right.goto("approach", t)
             if left.phase not in ("wait", "prepare"):
                 left.goto("prepare", t)
@@ -379,12 +380,14 @@ class AlohaInsertionExpert(AlohaExpert):
         return {"left": ArmScript(left, start["left"]), "right": ArmScript(right, start["right"])}
 
     def _supervise(self, t: float, state: dict[str, Any]) -> None:
-        """Re-grasp a dropped or missed peg / socket; park the peg while the socket is re-grasped."""
+        """Re-grasp a peg / socket that is back on the table; park the peg while the socket is re-grasped."""
         right, left = self.scripts["right"], self.scripts["left"]
-        if right.phase not in ("approach", "descend", "close") and right.elapsed(t) > RETRY_GRACE_S:
-            if not state["right_touch_peg"]:
-                right.goto("approach", t)
-        if left.phase in ("lift", "hold") and left.elapsed(t) > RETRY_GRACE_S and not state["left_touch_socket"]:
+        peg_lost = state["peg_touch_table"] and not state["right_touch_peg"]
+        socket_lost = state["socket_touch_table"] and not state["left_touch_socket"]
+        if right.phase not in ("approach", "descend", "close") and right.elapsed(t) > RETRY_GRACE_S and peg_lost:
+            right.goto("approach", t)
+        if left.phase in ("lift", "hold") and left.elapsed(t) > RETRY_GRACE_S and socket_lost:
             left.goto("approach", t)
             if right.phase in ("align", "insert", "hold"):
                 right.goto("lift", t)
+

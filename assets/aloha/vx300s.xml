@@ -1,7 +1,7 @@
 <!--
   One ViperX-300s 6-DOF arm with a parallel-jaw gripper, primitives only; attached twice
   (prefixes left/ and right/) by envs/aloha.py with mujoco.MjSpec.
-  Chain, joint axes/ranges, link masses, finger slides: ../../../shared/reference/kinematics.md §2.1
+  Chain, joint axes/ranges, link masses, finger slides: shared/reference/kinematics.md §2.1
   (ACT vx300s_left.xml = menagerie aloha.xml). Frame: base_link at the origin, arm reaching +x at q = 0.
   Gains are proposed: position servos stiff enough that one 50 Hz joint-target stream tracks to ~1 mm,
   critically damped (dampratio 1), with gravcomp standing in for the servos' integral term (the
@@ -94,6 +94,12 @@
     <!-- The two fingers of one gripper never meet inside their travel; skip the pair. -->
     <exclude body1="left_finger_link" body2="right_finger_link"/>
   </contact>
+
+  <equality>
+    <!-- Mirror the fingers (right = -left), as the real gripper's linkage does. Two independent
+         force-saturated servos would leave a pinched object free to slide sideways with both fingers. -->
+    <joint joint1="right_finger" joint2="left_finger" polycoef="0 -1 0 0 0" solref="0.005 1"/>
+  </equality>
 
   <actuator>
     <position name="waist" class="vx300s" joint="waist" kp="800" ctrlrange="-3.14158 3.14158" forcerange="-150 150"/>
