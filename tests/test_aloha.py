@@ -209,3 +209,22 @@ def test_yield_random_mode(env_id: str, target: float) -> None:
     env, expert = make(env_id), EXPERTS[env_id]()
     wins = sum(run_episode(env, expert, seed)["success"] for seed in range(100, 150))
     assert wins / 50 >= target
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", [INSERTION, TRANSFER])
+def test_expert_recovers_from_dart_noise(env_id: str) -> None:
+    # DART-style execution noise (0.01 rad / normalised unit per step) on every action entry.
+    env, expert, wins = make(env_id), EXPERTS[env_id](), 0
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        obs, _ = env.reset(seed=seed)
+        expert.reset(env, seed)
+        done, info = False, {}
+        while not done:
+            action = expert.act(obs) + rng.normal(0.0, 0.01, 14)
+            action = np.clip(action, env.action_space.low, env.action_space.high).astype(np.float32)
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+        wins += info["is_success"]
+    assert wins >= 9
