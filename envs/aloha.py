@@ -3,7 +3,11 @@
 Action ``Box(14)``: per arm (left, then right) 6 joint position targets (rad, bounded by the
 joint limits) and one normalised gripper opening (0 closed, 1 open; ACT's normalisation of the
 finger position, clamped to the finger travel). ``agent_pos`` is the same layout, measured.
-Rewards are ACT's contact stages 0..4; ``info["is_success"]`` only at stage 4.
+``environment_state`` is the props' poses (position + w x y z quaternion; insertion: peg then
+socket). Rewards are ACT's contact stages 0..4, tested in both geom orders; ``info["is_success"]``
+only at stage 4, which is stricter than ACT's: insertion needs the peg touching the pin *and* its
+tip inside the socket's cavity; transfer needs both left pads on the cube, off the table.
+Spawn: ACT's ranges (``random``) or their centres (``fixed``), props resting on the table.
 
 The scene is composed with ``mujoco.MjSpec``: the task file (table, cameras, props) gets the one
 arm file attached twice, with prefixes ``left/`` and ``right/``.
