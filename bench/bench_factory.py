@@ -73,7 +73,9 @@ def main() -> None:
         env_kwargs["image_size"] = list(size)
     config = GenerationConfig(task=spec.name, env_kwargs=env_kwargs,
                               cameras=parse_cameras(args.cameras, spec.default_cameras))
-    # The machine is shared: alternate the two measurements and take medians of each.
+    # One-time GL start-up is charged to neither side; then, since the machine is shared,
+    # alternate the two measurements and take medians of each.
+    time_raw_limit(config, 1)
     factory_runs, raw_runs = [], []
     for _ in range(args.rounds):
         factory_s, steps = time_factory(config, args.n, args.workers)

@@ -22,6 +22,7 @@ class GenerationConfig:
     depth: bool = False
     noise: float = 0.0
     base_seed: int = 0
+    image_codec: str = "lz4"
 
 
 @dataclass

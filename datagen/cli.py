@@ -98,6 +98,7 @@ def run(
     depth: bool = typer.Option(False, "--depth", help="Also store depth images (metres)."),
     image_quality: Optional[str] = typer.Option(None, "--image-quality", help="scene (default), fast (no shadows) or high (4x MSAA)."),
     zarr_format: int = typer.Option(3, "--zarr-format", help="3 (default) or 2 for readers pinned to zarr<3."),
+    image_codec: Optional[str] = typer.Option(None, "--image-codec", help="lz4 (default, fast writes) or zstd (about 40 % smaller)."),
     resume: bool = typer.Option(False, "--resume", help="Continue an existing store up to N episodes."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
     max_attempts: Optional[int] = typer.Option(None, "--max-attempts", help="Give up after this many attempts (default 10 N + 20)."),
@@ -131,6 +132,7 @@ def run(
         depth=depth or bool(stored.get("depth", False)),
         noise=noise if noise is not None else float(stored.get("noise", 0.0)),
         base_seed=seed if seed is not None else int(stored.get("base_seed", 0)),
+        image_codec=image_codec or stored.get("image_codec", "lz4"),
     )
     store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format)
     progress = Progress(

@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 from datagen.attempt import AttemptResult, GenerationConfig
 from datagen.errors import ConfigError, StoreError
-from datagen.store import EpisodeStore
+from datagen.store import IMAGE_CODECS, EpisodeStore
 from datagen.tasks import get_task
 from datagen.workers import iter_attempts
 from datagen.writer import BackgroundWriter
@@ -50,6 +50,8 @@ def validate_config(config: GenerationConfig) -> dict[str, Any]:
     spec = get_task(config.task)
     if config.noise < 0:
         raise ConfigError(f"--noise must be >= 0, got {config.noise}")
+    if config.image_codec not in IMAGE_CODECS:
+        raise ConfigError(f"--image-codec must be one of {', '.join(IMAGE_CODECS)}, got {config.image_codec!r}")
     try:
         env = spec.make_env(obs_type="environment_state_agent_pos", camera_names=config.cameras, **config.env_kwargs)
     except ValueError as exc:
@@ -79,6 +81,7 @@ def store_attrs(config: GenerationConfig, described: dict[str, Any]) -> dict[str
         "expert": spec.expert,
         "noise": config.noise,
         "base_seed": config.base_seed,
+        "image_codec": config.image_codec,
         **described,
         "versions": versions,
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

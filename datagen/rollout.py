@@ -90,32 +90,33 @@ def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = F
     base = env.unwrapped
     env.reset(seed=seed)
     states, rewards, agent, env_state = [], [], [], []
-    images: dict[str, list[np.ndarray]] = {cam: [] for cam in base.camera_names}
-    depths: dict[str, list[np.ndarray]] = {cam: [] for cam in base.camera_names} if depth else {}
+    # Frames are rendered straight into per-episode buffers: no per-frame copies.
+    height, width = base.image_size
+    images = {cam: np.empty((len(actions), height, width, 3), np.uint8) for cam in base.camera_names}
+    depths = {cam: np.empty((len(actions), height, width), np.float32) for cam in base.camera_names} if depth else {}
     info = {"is_success": False}
-    render = bool(base.camera_names)
-    for action in actions:
+    for t, action in enumerate(actions):
         # Observations are those *before* the action, as a policy would see them.
         states.append(base.get_physics_state())
         agent.append(base.agent_pos())
         env_state.append(base.environment_state())
-        if render:
-            for cam, frame in base.render_cameras().items():
-                images[cam].append(frame)
-        for cam, frame in (base.render_cameras(depth=True) if depth else {}).items():
-            depths[cam].append(frame)
+        if images:
+            base.render_cameras(out={cam: frames[t] for cam, frames in images.items()})
+        if depths:
+            base.render_cameras(depth=True, out={cam: frames[t] for cam, frames in depths.items()})
         _, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
         if terminated or truncated:
             break
+    steps = len(states)
     return Replay(
         physics_states=np.stack(states),
         rewards=np.asarray(rewards, dtype=np.float32),
         success=bool(info["is_success"]),
         agent_pos=np.stack(agent).astype(np.float32),
         environment_state=np.stack(env_state).astype(np.float32),
-        images={cam: np.stack(frames) for cam, frames in images.items()},
-        depth={cam: np.stack(frames) for cam, frames in depths.items()},
+        images={cam: frames[:steps] for cam, frames in images.items()},
+        depth={cam: frames[:steps] for cam, frames in depths.items()},
     )
 
 

@@ -35,19 +35,26 @@ def chunk_rows(row_shape: tuple[int, ...], itemsize: int) -> int:
     return int(max(1, min(CHUNK_BYTES // max(row_bytes, 1), 8192)))
 
 
-def _compressor(zarr_format: int, key: str) -> Any:
-    # Images: zstd level 1 without shuffle (measured on 480x640 frames: 178 KB and ~3 ms per
-    # frame, against 258 KB / 5 ms with bitshuffle and 146 KB / 6 ms at level 3).
+#: Blosc codec for image arrays. Measured on 480x640 frames with one Blosc thread:
+#: lz4 ~1 ms and ~310 KB per frame, zstd-1 ~2.6 ms and ~180 KB (zstd-3: 146 KB, 6 ms).
+#: lz4 is the default because writing must keep up with rendering (factory efficiency
+#: 0.85 vs 0.80 of the raw limit on the peg stage); zstd trades write time for disk.
+IMAGE_CODECS = ("lz4", "zstd")
+
+
+def _compressor(zarr_format: int, key: str, image_codec: str = "lz4") -> Any:
+    # Byte shuffling does nothing for uint8 images; bitshuffle helps the float arrays.
     image = key.startswith(IMAGE_PREFIXES)
+    cname = image_codec if image else "zstd"
     level = 1 if image else 3
     if zarr_format == 2:
         import numcodecs
 
         shuffle = numcodecs.Blosc.NOSHUFFLE if image else numcodecs.Blosc.BITSHUFFLE
-        return numcodecs.Blosc(cname="zstd", clevel=level, shuffle=shuffle)
+        return numcodecs.Blosc(cname=cname, clevel=level, shuffle=shuffle)
     from zarr.codecs import BloscCodec
 
-    return BloscCodec(cname="zstd", clevel=level, shuffle="noshuffle" if image else "bitshuffle")
+    return BloscCodec(cname=cname, clevel=level, shuffle="noshuffle" if image else "bitshuffle")
 
 
 def is_store(path: Path) -> bool:
@@ -214,7 +221,7 @@ class EpisodeStore:
             shape=(0, *row_shape),
             chunks=(chunk_rows(row_shape, value.dtype.itemsize), *row_shape),
             dtype=value.dtype,
-            compressors=_compressor(self.zarr_format, key),
+            compressors=_compressor(self.zarr_format, key, self.attrs.get("image_codec", "lz4")),
         )
 
     def update_attrs(self, attrs: dict[str, Any]) -> None:

@@ -187,10 +187,11 @@ class MujocoTaskEnv(gym.Env):
         """Names of every camera in the scene."""
         return tuple(self.model.camera(i).name for i in range(self.model.ncam))
 
-    def render_cameras(self, depth: bool = False) -> dict[str, np.ndarray]:
-        """Images of every configured camera (RGB, or depth in metres)."""
+    def render_cameras(self, depth: bool = False, out: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+        """Images of every configured camera (RGB, or depth in metres); ``out`` gives buffers per camera."""
         render = self.renderer.depth if depth else self.renderer.rgb
-        return {cam: render(self.data, cam, self.image_size) for cam in self.camera_names}
+        out = out or {}
+        return {cam: render(self.data, cam, self.image_size, out=out.get(cam)) for cam in self.camera_names}
 
     def state_vector(self) -> np.ndarray:
         """The ``state`` observation: ``agent_pos`` then ``environment_state``."""

@@ -51,16 +51,20 @@ class CameraRenderer:
         vis.offheight = max(vis.offheight, size[0])
         vis.offwidth = max(vis.offwidth, size[1])
 
-    def rgb(self, data: mujoco.MjData, camera: str, size: tuple[int, int]) -> np.ndarray:
-        """HxWx3 uint8 image of ``camera``."""
+    def rgb(self, data: mujoco.MjData, camera: str, size: tuple[int, int], out: np.ndarray | None = None) -> np.ndarray:
+        """HxWx3 uint8 image of ``camera`` (written into ``out`` when given, saving a copy)."""
         renderer = self._renderer(size, depth=False)
         renderer.update_scene(data, camera=camera)
+        if out is not None:
+            return renderer.render(out=out)
         return renderer.render().copy()
 
-    def depth(self, data: mujoco.MjData, camera: str, size: tuple[int, int]) -> np.ndarray:
-        """HxW float32 depth of ``camera`` in metres."""
+    def depth(self, data: mujoco.MjData, camera: str, size: tuple[int, int], out: np.ndarray | None = None) -> np.ndarray:
+        """HxW float32 depth of ``camera`` in metres (written into ``out`` when given)."""
         renderer = self._renderer(size, depth=True)
         renderer.update_scene(data, camera=camera)
+        if out is not None:
+            return renderer.render(out=out)
         return renderer.render().astype(np.float32)
 
     def close(self) -> None:

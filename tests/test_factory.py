@@ -150,3 +150,14 @@ def test_noise_perturbs_actions_but_keeps_clean_labels(tmp_path):
     episode = store.get_episode(0, ["action", "expert_action"])
     assert not np.array_equal(episode["action"], episode["expert_action"])
     assert run_cli("verify", str(out)).returncode == 0
+
+
+def test_image_codec_choice_is_applied_and_recorded(tmp_path):
+    out = tmp_path / "zstd.zarr"
+    run_cli("run", "-t", "peg_stage", "-n", "1", "-o", str(out), "--image-size", SMALL, "--image-codec", "zstd", check=True)
+    meta = json.loads((out / "data" / "observation.images.front" / "zarr.json").read_text())
+    blosc = [c for c in meta["codecs"] if c["name"] == "blosc"][0]
+    assert blosc["configuration"]["cname"] == "zstd"
+    assert EpisodeStore.open(out).attrs["image_codec"] == "zstd"
+    bad = run_cli("run", "-t", "peg_stage", "-n", "1", "-o", str(tmp_path / "x.zarr"), "--image-codec", "gzip")
+    assert bad.returncode == 2 and "--image-codec" in bad.stderr
