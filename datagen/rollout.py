@@ -86,25 +86,27 @@ def run_expert(env: gym.Env, expert, seed: int, noise: float = 0.0) -> Rollout:
 def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = False) -> Replay:
     """Replay ``actions`` open loop from ``reset(seed)``, recording what a learner observes.
 
-    ``env`` renders its configured cameras (or none, for a state-only obs type)."""
+    ``env`` must use ``obs_type="environment_state_agent_pos"``; it renders its configured
+    cameras here, once per step (none for a state-only store)."""
     base = env.unwrapped
-    env.reset(seed=seed)
+    if base.obs_type != "environment_state_agent_pos":
+        raise ValueError(f"replay needs obs_type 'environment_state_agent_pos', got {base.obs_type!r}")
+    obs, info = env.reset(seed=seed)
     states, rewards, agent, env_state = [], [], [], []
     # Frames are rendered straight into per-episode buffers: no per-frame copies.
     height, width = base.image_size
     images = {cam: np.empty((len(actions), height, width, 3), np.uint8) for cam in base.camera_names}
     depths = {cam: np.empty((len(actions), height, width), np.float32) for cam in base.camera_names} if depth else {}
-    info = {"is_success": False}
     for t, action in enumerate(actions):
-        # Observations are those *before* the action, as a policy would see them.
+        # Row t holds the observation *before* action t, as a policy would see it.
         states.append(base.get_physics_state())
-        agent.append(base.agent_pos())
-        env_state.append(base.environment_state())
+        agent.append(obs["agent_pos"])
+        env_state.append(obs["environment_state"])
         if images:
             base.render_cameras(out={cam: frames[t] for cam, frames in images.items()})
         if depths:
             base.render_cameras(depth=True, out={cam: frames[t] for cam, frames in depths.items()})
-        _, reward, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
         if terminated or truncated:
             break
