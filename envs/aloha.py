@@ -77,6 +77,9 @@ def build_model(task_xml: str = SCENE_XML) -> mujoco.MjModel:
     return build_spec(task_xml).compile()
 
 
+TOP_STAGE = 4  # ACT's reward scale: 0..4, success only at 4
+
+
 class AlohaEnv(MujocoTaskEnv):
     """Shared bimanual ALOHA machinery: arms, grippers, action/observation layout, contacts."""
 
@@ -193,6 +196,15 @@ class AlohaEnv(MujocoTaskEnv):
     def _touching(pairs: set[tuple[int, int]], geoms_a: tuple[int, ...], geoms_b: tuple[int, ...]) -> bool:
         return any((a, b) in pairs for a in geoms_a for b in geoms_b)
 
+    def stage(self) -> int:
+        """Contact stage 0..4 of the task (ACT's staged reward)."""
+        raise NotImplementedError
+
+    def _evaluate(self) -> tuple[float, bool]:
+        """Reward = stage; success only at the top stage, as ACT."""
+        stage = self.stage()
+        return float(stage), stage == TOP_STAGE
+
     def _robot_state(self) -> dict[str, Any]:
         state: dict[str, Any] = {"time": float(self.data.time)}
         for s in SIDES:
@@ -272,10 +284,6 @@ class AlohaInsertionEnv(AlohaEnv):
             stage = 4
         return stage
 
-    def _evaluate(self) -> tuple[float, bool]:
-        stage = self.stage()
-        return float(stage), stage == 4
-
     def task_state(self) -> dict[str, Any]:
         """Robot state, peg/socket poses, peg tip in the socket frame, contacts and stage."""
         state = self._robot_state()
@@ -326,10 +334,6 @@ class AlohaTransferCubeEnv(AlohaEnv):
         if c["left_grasp_box"] and not c["box_touch_table"]:
             stage = 4
         return stage
-
-    def _evaluate(self) -> tuple[float, bool]:
-        stage = self.stage()
-        return float(stage), stage == 4
 
     def task_state(self) -> dict[str, Any]:
         """Robot state, cube pose, contacts and stage."""
