@@ -144,9 +144,14 @@ def run(
     with progress:
         bar = progress.add_task("run", total=n, attempted=0, yield_pct=0.0, rate=0.0)
 
+        log_every = max(1, n // 20)  # a log file (no terminal) gets ~20 plain progress lines
+
         def show(result, summary) -> None:
             progress.update(bar, completed=summary.total_episodes, attempted=summary.attempted,
                             yield_pct=100 * summary.yield_rate, rate=summary.episodes_per_minute)
+            if not err_console.is_terminal and result.verified and summary.total_episodes % log_every == 0:
+                err_console.print(f"{summary.total_episodes}/{n} verified, {summary.attempted} attempted, "
+                                  f"yield {100 * summary.yield_rate:.0f} %, {summary.episodes_per_minute:.1f} episodes/min")
 
         summary = generate(config, store, n, workers=workers, backend=backend,
                            max_attempts=max_attempts, on_result=show)
