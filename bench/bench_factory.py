@@ -23,6 +23,16 @@ from datagen.factory import generate, prepare_output
 from datagen.tasks import get_task
 
 
+def make_config(task: str, cameras: str | None, image_size: str | None, mode: str = "random") -> GenerationConfig:
+    """The generation settings ``datagen run`` would use for these options."""
+    spec = get_task(task)
+    env_kwargs = {"mode": mode, "image_quality": "scene"}
+    size = parse_image_size(image_size)
+    if size:
+        env_kwargs["image_size"] = list(size)
+    return GenerationConfig(task=spec.name, env_kwargs=env_kwargs, cameras=parse_cameras(cameras, spec.default_cameras))
+
+
 def time_factory(config: GenerationConfig, n: int, workers: int) -> tuple[float, int]:
     """Seconds for ``datagen run`` (store creation included) and the steps it stored."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -67,12 +77,7 @@ def main() -> None:
     args = parser.parse_args()
 
     spec = get_task(args.task)
-    env_kwargs = {"mode": args.mode, "image_quality": "scene"}
-    size = parse_image_size(args.image_size)
-    if size:
-        env_kwargs["image_size"] = list(size)
-    config = GenerationConfig(task=spec.name, env_kwargs=env_kwargs,
-                              cameras=parse_cameras(args.cameras, spec.default_cameras))
+    config = make_config(args.task, args.cameras, args.image_size, args.mode)
     # One-time GL start-up is charged to neither side; then, since the machine is shared,
     # alternate the two measurements and take medians of each.
     time_raw_limit(config, 1)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import collections
 import itertools
 import multiprocessing
+import os
 from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Iterator
 
@@ -20,8 +21,11 @@ BACKENDS = ("local", "ray")
 _worker_runner: AttemptRunner | None = None  # one per worker process
 
 
-def _init_worker(config: GenerationConfig) -> None:
+def _init_worker(config: GenerationConfig, render_threads: int) -> None:
     global _worker_runner
+    # Mesa's software rasteriser spreads one frame over every core; with one process per core
+    # that only adds contention, so each worker renders with its share of the cores.
+    os.environ.setdefault("LP_NUM_THREADS", str(render_threads))
     _worker_runner = AttemptRunner(config)
 
 
@@ -54,7 +58,9 @@ def iter_attempts(
 def _iter_processes(config: GenerationConfig, attempts: Iterator[int], workers: int) -> Iterator[AttemptResult]:
     # Keep two attempts in flight per worker: enough to hide latency, bounded memory.
     context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(config,))
+    render_threads = max(1, (os.cpu_count() or 1) // workers)
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                               initargs=(config, render_threads))
     pending: collections.deque[Future] = collections.deque()
     try:
         for _ in range(2 * workers):
