@@ -72,6 +72,11 @@ class AttemptRunner:
             data=episode_arrays(rollout, replay), timings=timings,
         )
 
+    @property
+    def expert(self) -> Any:
+        """The expert instance (benchmarks read its IK timing)."""
+        return self._expert
+
     def close(self) -> None:
         """Close both environments."""
         self._rollout_env.close()
