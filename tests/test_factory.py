@@ -161,3 +161,15 @@ def test_image_codec_choice_is_applied_and_recorded(tmp_path):
     assert EpisodeStore.open(out).attrs["image_codec"] == "zstd"
     bad = run_cli("run", "-t", "peg_stage", "-n", "1", "-o", str(tmp_path / "x.zarr"), "--image-codec", "gzip")
     assert bad.returncode == 2 and "--image-codec" in bad.stderr
+
+
+def test_insertion_stores_a_chosen_camera_subset(tmp_path):
+    out = tmp_path / "insertion.zarr"
+    run_cli("run", "-t", "insertion", "-n", "1", "-o", str(out), "--cameras", "angle,left_wrist",
+            "--image-size", SMALL, check=True)
+    store = EpisodeStore.open(out)
+    assert [k for k in store.data_keys() if k.startswith("observation.images.")] == [
+        "observation.images.angle", "observation.images.left_wrist"]
+    assert store.array("reward")[store.n_steps - 1] == 4.0  # the last step is the inserted stage
+    result = run_cli("verify", str(out), "--images")
+    assert result.returncode == 0, result.stderr
