@@ -8,6 +8,7 @@ from typing import Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -79,7 +80,7 @@ def _space_shape(space) -> str:
     from gymnasium import spaces
 
     if isinstance(space, spaces.MultiDiscrete):
-        return f"MultiDiscrete{list(space.nvec)}"
+        return escape(f"MultiDiscrete{space.nvec.tolist()}")  # brackets would read as rich markup
     return f"Box{tuple(space.shape)}"
 
 
