@@ -196,7 +196,9 @@ class EpisodeStore:
             raise ValueError(f"episode meta must have fields {sorted(META_FIELDS)}, got {sorted(meta)}")
         start, end = self.n_steps, self.n_steps + length
         for key, value in data.items():
-            array = self._data_array(key, np.asarray(value))
+            # Every chunk we write holds data: skipping zarr's "is it all fill value?" scan saves
+            # 1.6 ms per 480x640 frame (2.9 -> 1.3 ms with lz4, measured). A runtime setting.
+            array = self._data_array(key, np.asarray(value)).with_config({"write_empty_chunks": True})
             array.resize((end, *array.shape[1:]))  # also drops rows of a torn earlier write
             array[start:end] = value
         n = self.n_episodes
