@@ -173,3 +173,12 @@ def test_insertion_stores_a_chosen_camera_subset(tmp_path):
     assert store.array("reward")[store.n_steps - 1] == 4.0  # the last step is the inserted stage
     result = run_cli("verify", str(out), "--images")
     assert result.returncode == 0, result.stderr
+
+
+def test_ray_backend_gives_the_same_bytes(tmp_path):
+    pytest.importorskip("ray", reason="the ray backend is an extra: pip install -e '.[ray]'")
+    local, ray_out = tmp_path / "local.zarr", tmp_path / "ray.zarr"
+    common = ("-t", "peg_stage", "-n", "2", "--image-size", SMALL, "--seed", "4")
+    run_cli("run", *common, "-o", str(local), check=True)
+    run_cli("run", *common, "-o", str(ray_out), "--backend", "ray", "--workers", "2", check=True)
+    assert tree_digest(local, ROOT_ATTRS) == tree_digest(ray_out, ROOT_ATTRS)
