@@ -196,8 +196,8 @@ class AlohaEnv(MujocoTaskEnv):
     def _touching(pairs: set[tuple[int, int]], geoms_a: tuple[int, ...], geoms_b: tuple[int, ...]) -> bool:
         return any((a, b) in pairs for a in geoms_a for b in geoms_b)
 
-    def stage(self) -> int:
-        """Contact stage 0..4 of the task (ACT's staged reward)."""
+    def stage(self, contacts: dict[str, bool] | None = None) -> int:
+        """Contact stage 0..4 of the task (ACT's staged reward), from ``contacts`` when given."""
         raise NotImplementedError
 
     def _evaluate(self) -> tuple[float, bool]:
@@ -268,10 +268,10 @@ class AlohaInsertionEnv(AlohaEnv):
             "peg_touch_pin": self._touching(pairs, self._peg, self._pin),
         }
 
-    def stage(self) -> int:
+    def stage(self, contacts: dict[str, bool] | None = None) -> int:
         """ACT's insertion stages. Stage 3 also counts a peg that entered the mouth without grazing a
         wall (ACT's wall contact is a proxy for that); stage 4 also needs the peg's tip inside."""
-        c = self._contacts()
+        c = contacts if contacts is not None else self._contacts()
         lifted = not c["peg_touch_table"] and not c["socket_touch_table"]
         stage = 0
         if c["left_touch_socket"] and c["right_touch_peg"]:
@@ -290,8 +290,9 @@ class AlohaInsertionEnv(AlohaEnv):
         state["peg_pos"], state["peg_quat"] = self.body_pose("peg")
         state["socket_pos"], state["socket_quat"] = self.body_pose("socket")
         state["peg_tip_in_socket"] = self.peg_tip_in_socket()
-        state.update(self._contacts())
-        state["stage"] = self.stage()
+        contacts = self._contacts()  # read once, for the dict and the stage
+        state.update(contacts)
+        state["stage"] = self.stage(contacts)
         return state
 
 
@@ -321,9 +322,9 @@ class AlohaTransferCubeEnv(AlohaEnv):
             "box_touch_table": self._touching(pairs, self._box, (self._table,)),
         }
 
-    def stage(self) -> int:
+    def stage(self, contacts: dict[str, bool] | None = None) -> int:
         """ACT's transfer stages; stage 4 ("left holds it in the air") needs both left pads on the cube."""
-        c = self._contacts()
+        c = contacts if contacts is not None else self._contacts()
         stage = 0
         if c["right_touch_box"]:
             stage = 1
@@ -339,6 +340,7 @@ class AlohaTransferCubeEnv(AlohaEnv):
         """Robot state, cube pose, contacts and stage."""
         state = self._robot_state()
         state["box_pos"], state["box_quat"] = self.body_pose("box")
-        state.update(self._contacts())
-        state["stage"] = self.stage()
+        contacts = self._contacts()  # read once, for the dict and the stage
+        state.update(contacts)
+        state["stage"] = self.stage(contacts)
         return state
