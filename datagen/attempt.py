@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from datagen.rollout import Rollout, compare_states, replay_actions, run_expert
+from datagen.store import depth_key, image_key
 from datagen.tasks import get_task
 
 
@@ -93,6 +94,6 @@ def episode_arrays(rollout: Rollout, replay) -> dict[str, np.ndarray]:
         "reward": replay.rewards,
         "physics_state": replay.physics_states,
     }
-    data.update({f"observation.images.{cam}": frames for cam, frames in replay.images.items()})
-    data.update({f"observation.depth.{cam}": frames for cam, frames in replay.depth.items()})
+    data.update({image_key(cam): frames for cam, frames in replay.images.items()})
+    data.update({depth_key(cam): frames for cam, frames in replay.depth.items()})
     return data

@@ -19,7 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from datagen.errors import ConfigError
-from datagen.store import EpisodeStore
+from datagen.store import EpisodeStore, is_frame_key
 
 ACTION_KEYS = ("action", "expert_action")
 SPLITS = ("train", "val", "all")
@@ -54,7 +54,7 @@ class SequenceDataset:
         self.n_obs_steps, self.horizon, self.action_offset = n_obs_steps, horizon, action_offset
         self.episodes = self._split_episodes(split, val_ratio, seed)
         # Low-dimensional arrays are small: hold them in memory; images stay on disk (chunked reads).
-        self._cache = {k: self.store.array(k)[: self.store.n_steps] for k in self.keys if not _is_image(k)}
+        self._cache = {k: self.store.array(k)[: self.store.n_steps] for k in self.keys if not is_frame_key(k)}
         self._index = self._build_index()
 
     def _split_episodes(self, split: str, val_ratio: float, seed: int) -> np.ndarray:
@@ -106,6 +106,3 @@ class SequenceDataset:
             out[key] = {"min": data.min(0), "max": data.max(0), "mean": data.mean(0), "std": data.std(0)}
         return out
 
-
-def _is_image(key: str) -> bool:
-    return key.startswith(("observation.images.", "observation.depth."))

@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 
 from datagen.errors import ConfigError
-from datagen.store import EpisodeStore
+from datagen.store import EpisodeStore, image_key
 
 FORMATS = ("hdf5",)
 
@@ -30,10 +30,10 @@ def export_hdf5(store_path: Path, out_dir: Path, on_episode: Callable[[int], Non
     except OSError as exc:
         raise ConfigError(f"cannot create {out_dir}: {exc.strerror or exc}") from None
     fps = float(store.attrs.get("fps", 1))
-    cameras = [k.removeprefix("observation.images.") for k in store.data_keys() if k.startswith("observation.images.")]
+    cameras = store.cameras()
     for index in range(store.n_episodes):
         episode = store.get_episode(index, ["observation.state", "action"] +
-                                    [f"observation.images.{c}" for c in cameras])
+                                    [image_key(c) for c in cameras])
         qpos = episode["observation.state"]
         qvel = np.diff(qpos, axis=0, prepend=qpos[:1]) * fps
         with h5py.File(out_dir / f"episode_{index}.hdf5", "w") as f:
@@ -44,7 +44,7 @@ def export_hdf5(store_path: Path, out_dir: Path, on_episode: Callable[[int], Non
             obs.create_dataset("qvel", data=qvel.astype(np.float32))
             images = obs.create_group("images")
             for cam in cameras:
-                frames = episode[f"observation.images.{cam}"]
+                frames = episode[image_key(cam)]
                 images.create_dataset(cam, data=frames, chunks=(1, *frames.shape[1:]), compression="gzip",
                                       compression_opts=1)
             f.create_dataset("action", data=episode["action"].astype(np.float32))

@@ -8,7 +8,7 @@ from typing import Callable
 import numpy as np
 
 from datagen.errors import ConfigError
-from datagen.store import IMAGE_PREFIXES, EpisodeStore
+from datagen.store import EpisodeStore, depth_key, image_key, is_frame_key
 from datagen.tasks import get_task
 
 
@@ -42,7 +42,7 @@ def render_store(
     new_attrs.update(cameras=list(cameras), depth=depth, env_kwargs=env_kwargs, image_size=list(base.image_size),
                      rendered_from=str(source))
     dst = EpisodeStore.create(Path(out), new_attrs, zarr_format=src.zarr_format, overwrite=overwrite)
-    kept = [k for k in src.data_keys() if not k.startswith(IMAGE_PREFIXES)]
+    kept = [k for k in src.data_keys() if not is_frame_key(k)]
     try:
         for index in range(src.n_episodes):
             data = src.get_episode(index, kept)
@@ -54,8 +54,8 @@ def render_store(
                     frames[cam].append(image)
                 for cam, image in (base.render_cameras(depth=True) if depth else {}).items():
                     depths[cam].append(image)
-            data.update({f"observation.images.{c}": np.stack(f) for c, f in frames.items()})
-            data.update({f"observation.depth.{c}": np.stack(f) for c, f in depths.items()})
+            data.update({image_key(c): np.stack(f) for c, f in frames.items()})
+            data.update({depth_key(c): np.stack(f) for c, f in depths.items()})
             meta = {field: src.episode_meta(field)[index] for field in ("seed", "success", "return", "attempt")}
             dst.add_episode(data, meta)
             if on_episode is not None:

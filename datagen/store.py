@@ -26,7 +26,24 @@ from datagen.errors import StoreError, StoreExistsError
 SCHEMA = "mujoco-datagen/1"
 META_FIELDS = {"seed": np.int64, "success": np.bool_, "return": np.float32, "attempt": np.int64}
 CHUNK_BYTES = 4 * 2**20  # time-only chunks of about 4 MB: cheap appends, few chunk files
-IMAGE_PREFIXES = ("observation.images.", "observation.depth.")
+IMAGE_PREFIX = "observation.images."
+DEPTH_PREFIX = "observation.depth."
+IMAGE_PREFIXES = (IMAGE_PREFIX, DEPTH_PREFIX)
+
+
+def image_key(camera: str) -> str:
+    """Data key of ``camera``'s RGB frames."""
+    return IMAGE_PREFIX + camera
+
+
+def depth_key(camera: str) -> str:
+    """Data key of ``camera``'s depth frames."""
+    return DEPTH_PREFIX + camera
+
+
+def is_frame_key(key: str) -> bool:
+    """Whether ``key`` holds camera frames (RGB or depth)."""
+    return key.startswith(IMAGE_PREFIXES)
 
 
 def chunk_rows(row_shape: tuple[int, ...], itemsize: int) -> int:
@@ -44,7 +61,7 @@ IMAGE_CODECS = ("lz4", "zstd")
 
 def _compressor(zarr_format: int, key: str, image_codec: str = "lz4") -> Any:
     # Byte shuffling does nothing for uint8 images; bitshuffle helps the float arrays.
-    image = key.startswith(IMAGE_PREFIXES)
+    image = is_frame_key(key)
     cname = image_codec if image else "zstd"
     level = 1 if image else 3
     if zarr_format == 2:
@@ -171,6 +188,11 @@ class EpisodeStore:
     def data_keys(self) -> list[str]:
         """Names of the per-step arrays."""
         return sorted(self._root["data"].array_keys())
+
+    def cameras(self, depth: bool = False) -> list[str]:
+        """Cameras with stored RGB frames (or depth frames)."""
+        prefix = DEPTH_PREFIX if depth else IMAGE_PREFIX
+        return [k[len(prefix):] for k in self.data_keys() if k.startswith(prefix)]
 
     def array(self, key: str) -> zarr.Array:
         """The raw zarr array ``data/<key>`` (may hold uncommitted rows past the last end)."""

@@ -9,7 +9,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from datagen.rollout import compare_states, replay_actions
-from datagen.store import EpisodeStore
+from datagen.store import EpisodeStore, image_key
 from datagen.tasks import get_task
 
 
@@ -43,7 +43,7 @@ def verify_store(
     checks = []
     try:
         for index in episodes if episodes is not None else range(store.n_episodes):
-            keys = ["action", "physics_state", "reward"] + [f"observation.images.{c}" for c in cameras]
+            keys = ["action", "physics_state", "reward"] + [image_key(c) for c in cameras]
             stored = store.get_episode(index, keys)
             replay = replay_actions(env, int(seeds[index]), stored["action"])
             reason = compare_states(stored["physics_state"], replay.physics_states)
@@ -52,7 +52,7 @@ def verify_store(
             if reason is None and replay.success != bool(success[index]):
                 reason = f"replay success {replay.success}, stored {bool(success[index])}"
             for cam in cameras:
-                if reason is None and not np.array_equal(stored[f"observation.images.{cam}"], replay.images[cam]):
+                if reason is None and not np.array_equal(stored[image_key(cam)], replay.images[cam]):
                     reason = f"camera {cam} frames differ"
             check = EpisodeCheck(index, int(seeds[index]), reason is None, reason or "")
             checks.append(check)

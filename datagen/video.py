@@ -7,9 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from datagen.errors import ConfigError, UnknownCameraError
-from datagen.store import EpisodeStore
+from datagen.store import EpisodeStore, image_key
 
-IMAGE_PREFIX = "observation.images."
 #: libx264 with yuv420p needs even sides; imageio pads up to this block size instead of failing.
 MACRO_BLOCK_PX = 2
 VIDEO_QUALITY = 8  # imageio's 0-10 scale; 8 keeps checker floors free of blocking
@@ -17,11 +16,11 @@ VIDEO_QUALITY = 8  # imageio's 0-10 scale; 8 keeps checker floors free of blocki
 
 def episode_frames(store: EpisodeStore, episode: int, camera: str) -> np.ndarray:
     """(T, H, W, 3) uint8 frames of ``camera`` in ``episode``."""
-    cameras = [k[len(IMAGE_PREFIX):] for k in store.data_keys() if k.startswith(IMAGE_PREFIX)]
+    cameras = store.cameras()
     if camera not in cameras:
         stored = ", ".join(cameras) if cameras else "none (the store is state-only)"
         raise UnknownCameraError(f"camera {camera!r} is not in {store.path}; stored cameras: {stored}")
-    return store.get_episode(episode, [IMAGE_PREFIX + camera])[IMAGE_PREFIX + camera]
+    return store.get_episode(episode, [image_key(camera)])[image_key(camera)]
 
 
 def write_video(path: Path, episode: int, camera: str, out: Path, fps: float | None = None) -> int:

@@ -32,12 +32,10 @@ import rerun.blueprint as rrb
 
 from datagen import viz_names, viz_scene
 from datagen.errors import ConfigError, StoreError, ViewerError
-from datagen.store import EpisodeStore
+from datagen.store import EpisodeStore, depth_key, image_key, is_frame_key
 from datagen.tasks import get_task
 
 APPLICATION_ID = "mujoco-datagen"
-IMAGE_PREFIX = "observation.images."
-DEPTH_PREFIX = "observation.depth."
 PLOT_KEYS = ("observation.state", "action", "expert_action", "reward")
 #: How camera frames are logged. JPEG (default) costs ~1.3 ms and ~46 kB per 480x640 frame; a
 #: 283-step ALOHA top-camera episode makes a 4.6 MiB .rrd in ~2 s, against 54 MiB / ~4-8 s raw
@@ -97,16 +95,6 @@ def log_depth(rec: rr.RecordingStream, entity: str, depth: np.ndarray, indexes: 
 
 
 # ---------------------------------------------------------------- episode
-def stored_cameras(store: EpisodeStore) -> list[str]:
-    """Cameras with stored RGB frames."""
-    return [k[len(IMAGE_PREFIX):] for k in store.data_keys() if k.startswith(IMAGE_PREFIX)]
-
-
-def stored_depth_cameras(store: EpisodeStore) -> list[str]:
-    """Cameras with stored depth frames."""
-    return [k[len(DEPTH_PREFIX):] for k in store.data_keys() if k.startswith(DEPTH_PREFIX)]
-
-
 def time_indexes(frames: int, fps: float) -> list[rr.TimeColumn]:
     """``frame`` (sequence) and ``time`` (sim seconds) for ``frames`` steps."""
     steps = np.arange(frames)
@@ -138,9 +126,8 @@ def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, c
     seed = int(store.episode_meta("seed")[index])
     base.reset(seed=seed)  # anything a task sets up per episode outside the physics state
     agent_dim = int(np.asarray(base.agent_pos()).shape[0])
-    image_keys = [k for k in store.data_keys() if k.startswith((IMAGE_PREFIX, DEPTH_PREFIX))]
     # Camera streams are read one at a time below: 4 raw 480x640 streams of 400 steps are 1.5 GB.
-    episode = store.get_episode(index, [k for k in store.data_keys() if k not in image_keys])
+    episode = store.get_episode(index, [k for k in store.data_keys() if not is_frame_key(k)])
     frames = len(episode["physics_state"])
     expected = base.get_physics_state().shape[0]
     if episode["physics_state"].shape[1] != expected:
@@ -159,16 +146,16 @@ def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, c
     viz_scene.log_static_geometry(rec, model)
     poses = viz_scene.scene_poses(model, base.data, episode["physics_state"], base.set_physics_state)
     viz_scene.log_body_poses(rec, model, poses, indexes)
-    cameras = stored_cameras(store)
+    cameras = store.cameras()
     # Frusta match the stored frames (all cameras of a store share one size).
-    image_size = store.array(IMAGE_PREFIX + cameras[0]).shape[1:3] if cameras else attrs.get("image_size",
+    image_size = store.array(image_key(cameras[0])).shape[1:3] if cameras else attrs.get("image_size",
                                                                                             base.image_size)
     viz_scene.log_cameras(rec, model, poses, image_size, indexes)
     for cam in cameras:
-        log_rgb(rec, f"{camera_path(cam)}/image", store.get_episode(index, [IMAGE_PREFIX + cam])[IMAGE_PREFIX + cam],
+        log_rgb(rec, f"{camera_path(cam)}/image", store.get_episode(index, [image_key(cam)])[image_key(cam)],
                 codec, indexes)
-    for cam in stored_depth_cameras(store):
-        log_depth(rec, f"{camera_path(cam)}/depth", store.get_episode(index, [DEPTH_PREFIX + cam])[DEPTH_PREFIX + cam],
+    for cam in store.cameras(depth=True):
+        log_depth(rec, f"{camera_path(cam)}/depth", store.get_episode(index, [depth_key(cam)])[depth_key(cam)],
                   indexes)
 
     for key in PLOT_KEYS:
@@ -283,7 +270,7 @@ def store_blueprint(store: EpisodeStore) -> rrb.Blueprint:
     """The layout for a store's keys (or, before its first episode, for its configured cameras)."""
     keys = store.data_keys()
     if keys:
-        cameras, depth, plots = stored_cameras(store), stored_depth_cameras(store), [k for k in PLOT_KEYS if k in keys]
+        cameras, depth, plots = store.cameras(), store.cameras(depth=True), [k for k in PLOT_KEYS if k in keys]
     else:
         cameras = list(store.attrs.get("cameras", []))
         depth, plots = (cameras if store.attrs.get("depth") else []), list(PLOT_KEYS)
