@@ -186,16 +186,6 @@ class AlohaEnv(MujocoTaskEnv):
         b = self.model.body(body).id
         return self.data.xpos[b].copy(), self.data.xquat[b].copy()
 
-    def contact_pairs(self) -> set[tuple[int, int]]:
-        """Geom id pairs in contact now, both orders (ACT's ordered-name test made order-free)."""
-        n = self.data.ncon
-        g1, g2 = self.data.contact.geom1[:n], self.data.contact.geom2[:n]
-        return {(int(a), int(b)) for a, b in zip(g1, g2)} | {(int(b), int(a)) for a, b in zip(g1, g2)}
-
-    @staticmethod
-    def _touching(pairs: set[tuple[int, int]], geoms_a: tuple[int, ...], geoms_b: tuple[int, ...]) -> bool:
-        return any((a, b) in pairs for a in geoms_a for b in geoms_b)
-
     def stage(self, contacts: dict[str, bool] | None = None) -> int:
         """Contact stage 0..4 of the task (ACT's staged reward), from ``contacts`` when given."""
         raise NotImplementedError
@@ -257,15 +247,14 @@ class AlohaInsertionEnv(AlohaEnv):
         return bool(np.all(np.abs(self.peg_tip_in_socket()) <= SOCKET_CAVITY_HALF_M))
 
     def _contacts(self) -> dict[str, bool]:
-        pairs = self.contact_pairs()
         socket = self._socket_walls + self._pin
         return {
-            "left_touch_socket": self._touching(pairs, self._pads["left"], socket),
-            "right_touch_peg": self._touching(pairs, self._pads["right"], self._peg),
-            "peg_touch_table": self._touching(pairs, self._peg, (self._table,)),
-            "socket_touch_table": self._touching(pairs, socket, (self._table,)),
-            "peg_touch_socket": self._touching(pairs, self._peg, self._socket_walls),
-            "peg_touch_pin": self._touching(pairs, self._peg, self._pin),
+            "left_touch_socket": self.touching(self._pads["left"], socket),
+            "right_touch_peg": self.touching(self._pads["right"], self._peg),
+            "peg_touch_table": self.touching(self._peg, (self._table,)),
+            "socket_touch_table": self.touching(socket, (self._table,)),
+            "peg_touch_socket": self.touching(self._peg, self._socket_walls),
+            "peg_touch_pin": self.touching(self._peg, self._pin),
         }
 
     def stage(self, contacts: dict[str, bool] | None = None) -> int:
@@ -313,13 +302,12 @@ class AlohaTransferCubeEnv(AlohaEnv):
         return np.concatenate(self.body_pose("box")).astype(np.float32)
 
     def _contacts(self) -> dict[str, bool]:
-        pairs = self.contact_pairs()
-        left_pads = [self._touching(pairs, (p,), self._box) for p in self._pads["left"]]
+        left_pads = [self.touching((p,), self._box) for p in self._pads["left"]]
         return {
-            "right_touch_box": self._touching(pairs, self._pads["right"], self._box),
+            "right_touch_box": self.touching(self._pads["right"], self._box),
             "left_touch_box": any(left_pads),
             "left_grasp_box": all(left_pads),
-            "box_touch_table": self._touching(pairs, self._box, (self._table,)),
+            "box_touch_table": self.touching(self._box, (self._table,)),
         }
 
     def stage(self, contacts: dict[str, bool] | None = None) -> int:

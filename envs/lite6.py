@@ -165,18 +165,14 @@ class Lite6Env(MujocoTaskEnv):
         high = np.concatenate([self.joint_ranges[:, 1] + margin, np.ones(3)])
         return low.astype(np.float32), high.astype(np.float32)
 
-    def _touching(self, geom_a: int, geom_b: int) -> bool:
-        pairs = np.sort(self.data.contact.geom[: self.data.ncon], axis=1)
-        return bool(np.any((pairs[:, 0] == min(geom_a, geom_b)) & (pairs[:, 1] == max(geom_a, geom_b))))
-
     def task_state(self) -> dict[str, Any]:
         """TCP and cube poses, finger positions, pad/table contacts, lift height, stage."""
         tcp_quat = np.empty(4)
         mujoco.mju_mat2Quat(tcp_quat, self.data.site_xmat[self._tcp_site])
         cube_pos = self.data.xpos[self._cube_body].copy()
         cube_quat = self.data.xquat[self._cube_body].copy()
-        left, right = (self._touching(pad, self._cube_geom) for pad in self._pads)
-        cube_on_table = self._touching(self._cube_geom, self._table_geom)
+        left, right = (self.touching((pad,), (self._cube_geom,)) for pad in self._pads)
+        cube_on_table = self.touching((self._cube_geom,), (self._table_geom,))
         state = {
             "q": self.joint_positions(),
             "finger_q": self.data.qpos[self._finger_qpos].copy(),

@@ -61,7 +61,8 @@ class PegStageEnv(MujocoTaskEnv):
         self._hole_site = self.model.site("hole_top").id
         self._hole_mocap = self.model.body("hole_plate").mocapid[0]
         self._peg_geom = self.model.geom("peg").id
-        self._hole_body = self.model.body("hole_plate").id
+        hole_body = self.model.body("hole_plate").id
+        self._hole_geoms = np.flatnonzero(self.model.geom_bodyid == hole_body)
         self._ctrl_low = self.model.actuator_ctrlrange[:, 0].copy()
         self._ctrl_high = self.model.actuator_ctrlrange[:, 1].copy()
 
@@ -108,15 +109,6 @@ class PegStageEnv(MujocoTaskEnv):
         ranges = self.model.jnt_range[[self.model.joint(n).id for n in ("x", "y", "z")]]
         return ranges[:, 0].astype(np.float32), ranges[:, 1].astype(np.float32)
 
-    def _peg_hole_contact(self) -> bool:
-        for contact in self.data.contact[: self.data.ncon]:
-            geoms = (contact.geom1, contact.geom2)
-            if self._peg_geom in geoms:
-                other = geoms[1] if geoms[0] == self._peg_geom else geoms[0]
-                if self.model.geom_bodyid[other] == self._hole_body:
-                    return True
-        return False
-
     def task_state(self) -> dict[str, Any]:
         """Tip and hole positions, lattice target, lateral error, depth, contact."""
         tip = self.data.site_xpos[self._tip_site].copy()
@@ -129,7 +121,7 @@ class PegStageEnv(MujocoTaskEnv):
             "target_pos": self._lattice_target * STEP_M,
             "lateral_error": float(np.linalg.norm(tip[:2] - hole[:2])),
             "depth": float(hole[2] - tip[2]),
-            "contact": self._peg_hole_contact(),
+            "contact": self.touching((self._peg_geom,), self._hole_geoms),
         }
 
     def _evaluate(self) -> tuple[float, bool]:
