@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 from datagen.errors import ConfigError
+from datagen.rollout import FrameRecorder
 from datagen.store import EpisodeStore, depth_key, image_key, is_frame_key
 from datagen.tasks import get_task
 
@@ -46,16 +45,12 @@ def render_store(
     try:
         for index in range(src.n_episodes):
             data = src.get_episode(index, kept)
-            frames = {cam: [] for cam in cameras}
-            depths = {cam: [] for cam in cameras} if depth else {}
-            for state in data["physics_state"]:
+            frames = FrameRecorder(base, len(data["physics_state"]), depth)
+            for t, state in enumerate(data["physics_state"]):
                 base.set_physics_state(state)
-                for cam, image in base.render_cameras().items():
-                    frames[cam].append(image)
-                for cam, image in (base.render_cameras(depth=True) if depth else {}).items():
-                    depths[cam].append(image)
-            data.update({image_key(c): np.stack(f) for c, f in frames.items()})
-            data.update({depth_key(c): np.stack(f) for c, f in depths.items()})
+                frames.capture(t)
+            data.update({image_key(c): f for c, f in frames.images.items()})
+            data.update({depth_key(c): f for c, f in frames.depth.items()})
             meta = {field: src.episode_meta(field)[index] for field in ("seed", "success", "return", "attempt")}
             dst.add_episode(data, meta)
             if on_episode is not None:

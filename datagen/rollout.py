@@ -36,6 +36,29 @@ class Replay:
     depth: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+class FrameRecorder:
+    """Per-episode frame buffers: each step renders every configured camera straight into row ``t``
+    (no per-frame copies)."""
+
+    def __init__(self, base, steps: int, depth: bool = False) -> None:
+        height, width = base.image_size
+        self._base = base
+        self.images = {cam: np.empty((steps, height, width, 3), np.uint8) for cam in base.camera_names}
+        self.depth = {cam: np.empty((steps, height, width), np.float32) for cam in base.camera_names} if depth else {}
+
+    def capture(self, t: int) -> None:
+        """Render the current state of every camera into row ``t``."""
+        if self.images:
+            self._base.render_cameras(out={cam: frames[t] for cam, frames in self.images.items()})
+        if self.depth:
+            self._base.render_cameras(depth=True, out={cam: frames[t] for cam, frames in self.depth.items()})
+
+    def truncate(self, steps: int) -> None:
+        """Drop rows past ``steps`` (an episode that ended early)."""
+        self.images = {cam: frames[:steps] for cam, frames in self.images.items()}
+        self.depth = {cam: frames[:steps] for cam, frames in self.depth.items()}
+
+
 def action_dtype(space: spaces.Space) -> np.dtype:
     """Storage dtype of an action space: float32 for boxes, int64 for discrete classes."""
     return np.dtype(np.int64 if isinstance(space, (spaces.MultiDiscrete, spaces.Discrete)) else np.float32)
@@ -93,32 +116,26 @@ def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = F
         raise ValueError(f"replay needs obs_type 'environment_state_agent_pos', got {base.obs_type!r}")
     obs, info = env.reset(seed=seed)
     states, rewards, agent, env_state = [], [], [], []
-    # Frames are rendered straight into per-episode buffers: no per-frame copies.
-    height, width = base.image_size
-    images = {cam: np.empty((len(actions), height, width, 3), np.uint8) for cam in base.camera_names}
-    depths = {cam: np.empty((len(actions), height, width), np.float32) for cam in base.camera_names} if depth else {}
+    frames = FrameRecorder(base, len(actions), depth)
     for t, action in enumerate(actions):
         # Row t holds the observation *before* action t, as a policy would see it.
         states.append(base.get_physics_state())
         agent.append(obs["agent_pos"])
         env_state.append(obs["environment_state"])
-        if images:
-            base.render_cameras(out={cam: frames[t] for cam, frames in images.items()})
-        if depths:
-            base.render_cameras(depth=True, out={cam: frames[t] for cam, frames in depths.items()})
+        frames.capture(t)
         obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
         if terminated or truncated:
             break
-    steps = len(states)
+    frames.truncate(len(states))
     return Replay(
         physics_states=np.stack(states),
         rewards=np.asarray(rewards, dtype=np.float32),
         success=bool(info["is_success"]),
         agent_pos=np.stack(agent).astype(np.float32),
         environment_state=np.stack(env_state).astype(np.float32),
-        images={cam: frames[:steps] for cam, frames in images.items()},
-        depth={cam: frames[:steps] for cam, frames in depths.items()},
+        images=frames.images,
+        depth=frames.depth,
     )
 
 
