@@ -17,10 +17,10 @@ from pathlib import Path
 
 import envs  # noqa: F401  (before mujoco: picks the headless GL backend)
 import mujoco
-from datagen.attempt import GenerationConfig
+from datagen.pipeline.config import GenerationConfig
 from datagen.cli import parse_cameras, parse_image_size
-from datagen.factory import generate, prepare_output
-from datagen.tasks import get_task
+from datagen.pipeline.factory import generate, prepare_output
+from envs.registry import get_task
 
 
 def make_config(task: str, cameras: str | None, image_size: str | None, mode: str = "random") -> GenerationConfig:

@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 import envs  # noqa: F401  (before mujoco: picks the headless GL backend)
-from datagen.attempt import AttemptRunner, GenerationConfig
-from datagen.tasks import get_task
+from datagen.pipeline.attempt import AttemptRunner, GenerationConfig
+from envs.registry import get_task
 
 
 def measure(task: str, mode: str, n: int, seed: int, noise: float) -> None:

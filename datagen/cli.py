@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 from rich.console import Console
@@ -13,6 +14,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from datagen.errors import ConfigError, DatagenError
+from envs.errors import TaskConfigError
 
 app = typer.Typer(
     add_completion=False,
@@ -37,6 +39,20 @@ def parse_cameras(text: Optional[str], default: tuple[str, ...]) -> tuple[str, .
     return cameras
 
 
+def parse_options(pairs: Optional[list[str]], flag: str = "--expert-option") -> dict[str, Any]:
+    """``["choice_noise=0.3", "name=x"]`` -> {"choice_noise": 0.3, "name": "x"} (JSON values, else strings)."""
+    options: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"{flag} must look like KEY=VALUE, got {pair!r}")
+        try:
+            options[key.strip()] = json.loads(text)
+        except json.JSONDecodeError:
+            options[key.strip()] = text
+    return options
+
+
 def parse_image_size(text: Optional[str]) -> Optional[tuple[int, int]]:
     """``"480x640"`` (height x width) -> (480, 640)."""
     if text is None:
@@ -53,16 +69,21 @@ def parse_image_size(text: Optional[str]) -> Optional[tuple[int, int]]:
 @app.command("list")
 def list_tasks() -> None:
     """List the tasks with robot, action/observation shapes, fps and cameras."""
-    from datagen.tasks import TASKS
+    from datagen.pipeline.config import recording_env
+    from envs.registry import TASKS
+    from experts import expert_options
 
     table = Table(title="mujoco-datagen tasks")
-    for column in ("task", "gym id", "robot / scene", "action", "agent_pos", "env state", "fps", "steps", "cameras"):
+    columns = ("task", "gym id", "robot / scene", "action", "agent_pos", "env state", "fps", "steps", "cameras",
+               "expert options")
+    for column in columns:
         table.add_column(column)
     for spec in TASKS.values():
         try:
-            env = spec.make_env(obs_type="environment_state_agent_pos")
+            env = recording_env(spec, spec.default_cameras)
+            options = ", ".join(f"{k}={v}" for k, v in expert_options(spec).items()) or "-"
         except Exception as exc:  # keep listing the others; say why this one is unavailable
-            table.add_row(spec.name, spec.env_id, spec.robot, f"unavailable: {exc}", "", "", "", "", "")
+            table.add_row(spec.name, spec.env_id, spec.robot, escape(f"unavailable: {exc}"), *[""] * 6)
             continue
         base = env.unwrapped
         table.add_row(
@@ -70,6 +91,7 @@ def list_tasks() -> None:
             str(base.agent_pos().shape[0]), str(base.environment_state().shape[0]),
             str(base.metadata["render_fps"]), str(env.spec.max_episode_steps),
             ", ".join(f"[b]{c}[/b]" if c in spec.default_cameras else c for c in base.available_cameras()),
+            options,
         )
         env.close()
     out_console.print(table)
@@ -103,14 +125,15 @@ def run(
     resume: bool = typer.Option(False, "--resume", help="Continue an existing store up to N episodes."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
     max_attempts: Optional[int] = typer.Option(None, "--max-attempts", help="Give up after this many attempts (default 10 N + 20)."),
+    expert_option: Optional[list[str]] = typer.Option(None, "--expert-option", "-x", help="KEY=VALUE for the expert (repeatable; `datagen list` shows them)."),
 ) -> None:
     """Generate N open-loop-verified expert episodes into a zarr store.
 
     With --resume, settings not given on the command line are taken from the store."""
-    from datagen.attempt import GenerationConfig
-    from datagen.factory import generate, prepare_output
-    from datagen.store import EpisodeStore
-    from datagen.tasks import get_task
+    from datagen.pipeline.config import GenerationConfig
+    from datagen.pipeline.factory import generate, prepare_output
+    from datagen.store.format import EpisodeStore
+    from envs.registry import get_task
 
     spec = get_task(task)
     if n < 1:
@@ -134,6 +157,7 @@ def run(
         noise=noise if noise is not None else float(stored.get("noise", 0.0)),
         base_seed=seed if seed is not None else int(stored.get("base_seed", 0)),
         image_codec=image_codec or stored.get("image_codec", "lz4"),
+        expert_options={**stored.get("expert_options", {}), **parse_options(expert_option)},
     )
     store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format)
     progress = Progress(
@@ -182,7 +206,7 @@ def _print_summary(summary, n: int) -> None:
 @app.command()
 def info(path: Path = typer.Argument(..., help="A datagen store.")) -> None:
     """Episodes, steps, keys with shapes and dtypes, yield and size on disk."""
-    from datagen.store import EpisodeStore
+    from datagen.store.format import EpisodeStore
 
     store = EpisodeStore.open(path)
     attrs = store.attrs
@@ -218,7 +242,7 @@ def verify(
     images: bool = typer.Option(False, "--images", help="Also re-render and compare the stored frames."),
 ) -> None:
     """Replay every stored episode from its seed and actions; exit 1 on any mismatch."""
-    from datagen.verify import verify_store
+    from datagen.tools.verify import verify_store
 
     failures = []
 
@@ -243,7 +267,7 @@ def view(
     follow: bool = typer.Option(False, "--follow", "-f", help="Keep logging episodes as a running `datagen run` commits them."),
 ) -> None:
     """Replay episodes in rerun: the 3-D scene from the physics state, cameras, state/action plots."""
-    from datagen.viz import view_store
+    from datagen.viz.viewer import view_store
 
     def report(log) -> None:
         err_console.print(f"episode {log.index}: {log.frames} frames logged in {log.seconds:.2f} s")
@@ -262,7 +286,7 @@ def video(
     fps: Optional[float] = typer.Option(None, "--fps", help="Frame rate (default the store's fps)."),
 ) -> None:
     """Write one camera of one episode to a video file."""
-    from datagen.video import write_video
+    from datagen.tools.video import write_video
 
     frames = write_video(path, episode, camera, out, fps=fps)
     out_console.print(f"wrote {out}: {frames} frames of {camera}, episode {episode}")
@@ -278,7 +302,7 @@ def render(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output store."),
 ) -> None:
     """Re-render camera streams from the stored physics states (no re-simulation)."""
-    from datagen.render import render_store
+    from datagen.tools.render import render_store
 
     chosen = parse_cameras(cameras, ())
     if not chosen:
@@ -295,7 +319,7 @@ def export(
     format: str = typer.Option("hdf5", "--format", help="hdf5 (ACT's episode_<k>.hdf5 layout)."),
 ) -> None:
     """Export a store for other learners (ACT-style HDF5 episodes)."""
-    from datagen.export import FORMATS, export_hdf5
+    from datagen.tools.export import FORMATS, export_hdf5
 
     if format not in FORMATS:
         raise ConfigError(f"unknown --format {format!r}; choose one of {', '.join(FORMATS)}")
@@ -307,7 +331,7 @@ def main() -> None:
     """Console entry point: user errors become one line on stderr and exit code 2."""
     try:
         app()
-    except DatagenError as exc:
+    except (DatagenError, TaskConfigError) as exc:  # anything else is a bug: traceback, exit 1
         print(f"datagen: error: {exc}", file=sys.stderr)
         sys.exit(2)
 

@@ -1,12 +1,12 @@
-"""Errors a user can cause; the CLI prints each as one line and exits 2."""
+"""Errors a user can cause; the CLI prints each as one line and exits 2.
+
+Env and expert configuration errors are :class:`envs.errors.TaskConfigError` (envs cannot import
+this package, and the store must import without MuJoCo); the CLI maps both families, and nothing else, to exit 2.
+"""
 
 
 class DatagenError(Exception):
-    """Base of every user-facing error of mujoco-datagen."""
-
-
-class UnknownTaskError(DatagenError):
-    """A task name that is not in the registry."""
+    """Base of every user-facing error of the factory, store and tools."""
 
 
 class StoreError(DatagenError):

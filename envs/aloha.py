@@ -23,6 +23,7 @@ from gymnasium import spaces
 
 import assets
 from envs.base import MujocoTaskEnv
+from envs.registry import TaskSpec, register_task
 
 SIDES = ("left", "right")
 ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
@@ -332,3 +333,11 @@ class AlohaTransferCubeEnv(AlohaEnv):
         state.update(contacts)
         state["stage"] = self.stage(contacts)
         return state
+
+
+register_task(TaskSpec("insertion", "datagen/AlohaInsertion-v0", AlohaInsertionEnv, max_episode_steps=400,
+                       robot="ALOHA: two ViperX-300 arms, peg into socket",
+                       expert="experts.aloha:AlohaInsertionExpert"))
+register_task(TaskSpec("transfer_cube", "datagen/AlohaTransferCube-v0", AlohaTransferCubeEnv, max_episode_steps=400,
+                       robot="ALOHA: two ViperX-300 arms, hand a cube over",
+                       expert="experts.aloha:AlohaTransferCubeExpert"))

@@ -16,6 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 import assets
+from envs.errors import TaskConfigError
 from envs.rendering import CameraRenderer, apply_image_quality
 
 OBS_TYPES = (
@@ -54,17 +55,17 @@ class MujocoTaskEnv(gym.Env):
         image_quality: str = "scene",
     ) -> None:
         if obs_type not in OBS_TYPES:
-            raise ValueError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
+            raise TaskConfigError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
         if mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+            raise TaskConfigError(f"mode must be one of {MODES}, got {mode!r}")
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+            raise TaskConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.obs_type = obs_type
         self.mode = mode
         self.render_mode = render_mode
         self.image_size = tuple(int(v) for v in (image_size or self.default_image_size))
         if len(self.image_size) != 2 or min(self.image_size) < 1:
-            raise ValueError(f"image_size must be (height, width), got {image_size!r}")
+            raise TaskConfigError(f"image_size must be (height, width), got {image_size!r}")
 
         self.model = self._build_model()
         apply_image_quality(self.model, image_quality)
@@ -73,7 +74,7 @@ class MujocoTaskEnv(gym.Env):
         self.camera_names = tuple(camera_names if camera_names is not None else self.default_cameras)
         unknown = [c for c in self.camera_names if c not in self.available_cameras()]
         if unknown:
-            raise ValueError(f"unknown camera(s) {unknown}; this scene has {list(self.available_cameras())}")
+            raise TaskConfigError(f"unknown camera(s) {unknown}; this scene has {list(self.available_cameras())}")
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt)}
         self._renderer: CameraRenderer | None = None
         self._state_buffer = np.empty(mujoco.mj_stateSize(self.model, STATE_SPEC))
@@ -236,7 +237,7 @@ class MujocoTaskEnv(gym.Env):
         parts: dict[str, spaces.Space] = {}
         if self._needs_pixels():
             if not self.camera_names:
-                raise ValueError(f"obs_type {self.obs_type!r} needs at least one camera")
+                raise TaskConfigError(f"obs_type {self.obs_type!r} needs at least one camera")
             parts["pixels"] = spaces.Dict(
                 {c: spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8) for c in self.camera_names}
             )

@@ -34,6 +34,7 @@ from gymnasium import spaces
 
 import assets
 from envs.base import MujocoTaskEnv
+from envs.registry import TaskSpec, register_task
 
 SCENE_XML = "lite6/lite6.xml"
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 7))
@@ -60,7 +61,6 @@ REACH_SCALE_M = 0.2  # stage 0..1: 1 - tanh(d / REACH_SCALE_M)
 LIFTED_M = 0.01  # cube centre this much above its resting height (and no table contact) = off the table
 LIFT_HEIGHT_M = 0.20  # cube centre above the table top for stage 5 (gym_xarmlite6: box z > 0.2)
 STAGE_GRASPED, STAGE_LIFTED, STAGE_HIGH = 3, 4, 5
-MAX_STEPS = 150
 
 
 def gripper_state_of_command(command: float) -> int:
@@ -293,3 +293,11 @@ class NormalizedJoints(gym.Wrapper):
         """Step with a normalised action."""
         obs, reward, terminated, truncated, info = self.env.step(self.action(action))
         return self.observation(obs), reward, terminated, truncated, info
+
+
+register_task(TaskSpec("lite6_grasp", "datagen/Lite6Grasp-v0", Lite6GraspEnv, max_episode_steps=150,
+                       robot="xArm Lite6 + pneumatic gripper, grasp a cube",
+                       expert="experts.lite6:Lite6Expert"))
+register_task(TaskSpec("lite6_lift", "datagen/Lite6Lift-v0", Lite6LiftEnv, max_episode_steps=150,
+                       robot="xArm Lite6 + pneumatic gripper, lift a cube 20 cm",
+                       expert="experts.lite6:Lite6Expert"))

@@ -14,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from envs.base import MujocoTaskEnv
+from envs.registry import TaskSpec, register_task
 
 STEP_M = 0.0015  # one lattice step per axis per action
 N_CLASSES = 27
@@ -25,7 +26,6 @@ SUCCESS_DEPTH_M = 0.015  # peg tip this far below the hole's top surface
 START_XY_STEPS = 20  # peg starts up to +-20 steps (30 mm) from the origin per axis
 START_Z_STEPS = (20, 30)  # and 30-45 mm above the hole top
 RANDOM_HOLE_XY_M = 0.015  # random mode: hole centre uniform in +-15 mm, off the lattice
-MAX_STEPS = 100
 
 
 def action_to_class(action: np.ndarray) -> int:
@@ -135,3 +135,8 @@ class PegStageEnv(MujocoTaskEnv):
         if state["depth"] > 0.0:
             return 2.0, False
         return 1.0, False
+
+
+register_task(TaskSpec("peg_stage", "datagen/PegStage-v0", PegStageEnv, max_episode_steps=100,
+                       robot="3-axis Cartesian stage, 10 mm peg into 12.5 mm hole, 1.5 mm moves",
+                       expert="experts.peg_stage:PegStageExpert"))

@@ -43,6 +43,7 @@ from gymnasium import spaces
 from shapely.geometry import Polygon
 
 from envs.base import MujocoTaskEnv
+from envs.registry import TaskSpec, register_task
 
 PX_TO_M = 1e-3  # 1 gym-pusht pixel = 1 mm of simulation
 WORKSPACE_PX = 512.0  # action and observation range [0, 512]
@@ -250,3 +251,8 @@ class PushTEnv(MujocoTaskEnv):
             "goal_pose": GOAL_POSE.copy(),
             "coverage": self.coverage(),
         }
+
+
+register_task(TaskSpec("pusht", "datagen/PushT-v0", PushTEnv, max_episode_steps=300,
+                       robot="planar pusher and T block (gym-pusht geometry)",
+                       expert="experts.pusht:PushTExpert", expert_options={"choice_noise": 0.0}))

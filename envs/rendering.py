@@ -5,6 +5,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from envs.errors import TaskConfigError
+
 #: Named render-quality presets. ``scene`` keeps what the scene's ``<visual><quality>`` says.
 IMAGE_QUALITIES = ("scene", "fast", "high")
 
@@ -12,7 +14,7 @@ IMAGE_QUALITIES = ("scene", "fast", "high")
 def apply_image_quality(model: mujoco.MjModel, quality: str) -> None:
     """Override the scene's render settings: ``fast`` drops shadows and MSAA, ``high`` is 4x MSAA."""
     if quality not in IMAGE_QUALITIES:
-        raise ValueError(f"image_quality must be one of {IMAGE_QUALITIES}, got {quality!r}")
+        raise TaskConfigError(f"image_quality must be one of {IMAGE_QUALITIES}, got {quality!r}")
     if quality == "fast":
         model.vis.quality.offsamples = 0
         model.light_castshadow[:] = 0

@@ -188,9 +188,9 @@ def wrap(angle: float) -> float:
 class PushTExpert:
     """Closed-loop pushing controller on the T's pose error (see module doc)."""
 
-    def __init__(self, noise: float = 0.0) -> None:
+    def __init__(self, choice_noise: float = 0.0) -> None:
         #: Log-normal spread of candidate scores (0 = deterministic greedy); varies the demos.
-        self.noise = float(noise)
+        self.choice_noise = float(choice_noise)
         self._points, self._directions = make_candidates()
         self._normals = -self._directions
         self._nodes = inflated_vertices()
@@ -294,8 +294,8 @@ class PushTExpert:
 
     def _draw_noise(self) -> None:
         """New score factors for the next choice (kept while it is executed, so hysteresis holds)."""
-        if self.noise > 0:
-            self._factor = np.exp(self.noise * self._rng.standard_normal(len(self._points)))
+        if self.choice_noise > 0:
+            self._factor = np.exp(self.choice_noise * self._rng.standard_normal(len(self._points)))
 
     # ------------------------------------------------------------ acting
     def act(self, obs: Any) -> np.ndarray:

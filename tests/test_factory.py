@@ -10,7 +10,7 @@ import pytest
 import zarr
 
 from conftest import run_cli, tree_digest
-from datagen.store import EpisodeStore
+from datagen.store.format import EpisodeStore
 
 SMALL = "48x64"
 ROOT_ATTRS = ("zarr.json",)  # holds the creation time: the only file allowed to differ between runs

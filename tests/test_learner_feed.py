@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from datagen.dataset import SequenceDataset
-from datagen.store import EpisodeStore
-from datagen.wrappers import ExpertLabel
+from datagen.store.dataset import SequenceDataset
+from datagen.store.format import EpisodeStore
+from experts.label import ExpertLabel
 from experts.peg_stage import PegStageExpert
 
 

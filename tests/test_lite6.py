@@ -247,8 +247,8 @@ def test_reward_passes_stages_in_order_in_an_expert_episode() -> None:
 @pytest.mark.parametrize("mode", ("fixed", "random"))
 def test_verified_yield(env_id: str, mode: str) -> None:
     """Factory criterion on 50 seeds: rollout success, open-loop replay success, identical states."""
-    from datagen.rollout import compare_states, replay_actions
-    from datagen.rollout import run_expert as factory_rollout
+    from datagen.pipeline.rollout import compare_states, replay_actions
+    from datagen.pipeline.rollout import run_expert as factory_rollout
 
     env_a, expert, verified = make(env_id, mode=mode), Lite6Expert(), 0
     for seed in range(50):

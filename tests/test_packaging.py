@@ -10,8 +10,9 @@ REPO = Path(__file__).resolve().parents[1]
 CHECK = """
 import assets, envs, gymnasium as gym
 assert assets.__file__.startswith(TARGET), assets.__file__
-for env_id in envs.ENV_SPECS:
-    env = gym.make(env_id, obs_type="state")
+assert len(envs.TASKS) == 6, sorted(envs.TASKS)
+for spec in envs.TASKS.values():
+    env = gym.make(spec.env_id, obs_type="state")
     env.reset(seed=0)
 print(assets.path("peg_stage/peg_stage.xml"))
 """

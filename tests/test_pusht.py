@@ -202,7 +202,7 @@ def test_expert_noise_varies_demos_and_is_seeded() -> None:
     def actions(noise: float, expert_seed: int) -> np.ndarray:
         env = PushTEnv(obs_type="environment_state_agent_pos")
         obs, _ = env.reset(seed=4)
-        expert = PushTExpert(noise=noise)
+        expert = PushTExpert(choice_noise=noise)
         expert.reset(env, expert_seed)
         out = []
         for _ in range(40):

@@ -13,9 +13,10 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from conftest import run_cli
-from datagen import viz, viz_scene
-from datagen.store import EpisodeStore
-from datagen.tasks import get_task
+from datagen.viz import scene as viz_scene
+from datagen.viz import viewer as viz
+from datagen.store.format import EpisodeStore
+from envs.registry import get_task
 
 SIZE = "96x128"
 MOVING_BODY = "peg"  # rides the three stage axes: its pose changes every step

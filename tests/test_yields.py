@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from datagen.attempt import AttemptRunner, GenerationConfig
+from datagen.pipeline.attempt import AttemptRunner, GenerationConfig
 
 CASES = [
     # task, mode, attempts, minimum verified fraction

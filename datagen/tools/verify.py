@@ -8,9 +8,9 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from datagen.rollout import compare_states, replay_actions
-from datagen.store import EpisodeStore, image_key
-from datagen.tasks import get_task
+from datagen.pipeline.config import env_from_store
+from datagen.pipeline.rollout import compare_states, replay_actions
+from datagen.store.format import EpisodeStore, image_key
 
 
 @dataclass
@@ -35,9 +35,8 @@ def verify_store(
     machine that wrote them; GL drivers may differ elsewhere)."""
     store = EpisodeStore.open(path)
     attrs = store.attrs
-    spec = get_task(attrs["task"])
     cameras = tuple(attrs["cameras"]) if images else ()
-    env = spec.make_env(obs_type="environment_state_agent_pos", camera_names=cameras, **attrs["env_kwargs"])
+    env = env_from_store(attrs, cameras)
     seeds = store.episode_meta("seed")
     success = store.episode_meta("success")
     checks = []

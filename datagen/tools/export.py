@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 
 from datagen.errors import ConfigError
-from datagen.store import EpisodeStore, image_key
+from datagen.store.format import EpisodeStore, image_key
 
 FORMATS = ("hdf5",)
 

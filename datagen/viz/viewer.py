@@ -30,10 +30,10 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from datagen import viz_names, viz_scene
+from datagen.viz import names as viz_names, scene as viz_scene
 from datagen.errors import ConfigError, StoreError, ViewerError
-from datagen.store import EpisodeStore, depth_key, image_key, is_frame_key
-from datagen.tasks import get_task
+from datagen.store.format import EpisodeStore, depth_key, image_key, is_frame_key
+from datagen.pipeline.config import env_from_store
 
 APPLICATION_ID = "mujoco-datagen"
 PLOT_KEYS = ("observation.state", "action", "expert_action", "reward")
@@ -237,8 +237,7 @@ def view_store(
     for index in indices:
         store.episode_slice(index)  # fail on a bad index before anything is spawned or written
     attrs = store.attrs
-    env = get_task(attrs["task"]).make_env(obs_type="environment_state_agent_pos", camera_names=(),
-                                           **attrs.get("env_kwargs", {}))
+    env = env_from_store(attrs)
     try:
         layout = store_blueprint(store)
         if sink is None:

@@ -14,7 +14,7 @@ import os
 from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Iterator
 
-from datagen.attempt import AttemptResult, AttemptRunner, GenerationConfig
+from datagen.pipeline.attempt import AttemptResult, AttemptRunner, GenerationConfig
 from datagen.errors import ConfigError
 
 BACKENDS = ("local", "ray")

@@ -19,7 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from datagen.errors import ConfigError
-from datagen.store import EpisodeStore, is_frame_key
+from datagen.store.format import EpisodeStore, is_frame_key
 
 ACTION_KEYS = ("action", "expert_action")
 SPLITS = ("train", "val", "all")

@@ -10,15 +10,16 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
 
-from datagen.attempt import AttemptResult, GenerationConfig
+from datagen.pipeline.attempt import AttemptResult
+from datagen.pipeline.config import GenerationConfig, recording_env
 from datagen.errors import ConfigError, StoreError
-from datagen.store import IMAGE_CODECS, EpisodeStore
-from datagen.tasks import get_task
-from datagen.workers import iter_attempts
-from datagen.writer import BackgroundWriter
+from datagen.store.format import IMAGE_CODECS, EpisodeStore
+from experts import expert_options
+from datagen.pipeline.workers import iter_attempts
+from datagen.pipeline.writer import BackgroundWriter
 
 #: Root attributes that must agree for ``--resume`` to continue a store.
-RESUME_KEYS = ("task", "env_kwargs", "cameras", "depth", "noise", "base_seed")
+RESUME_KEYS = ("task", "env_kwargs", "cameras", "depth", "noise", "base_seed", "expert_options")
 
 
 @dataclass
@@ -47,15 +48,13 @@ class RunSummary:
 
 def validate_config(config: GenerationConfig) -> dict[str, Any]:
     """Check task, cameras and sizes by building the env once; returns its description."""
-    spec = get_task(config.task)
+    spec = config.spec
     if config.noise < 0:
         raise ConfigError(f"--noise must be >= 0, got {config.noise}")
     if config.image_codec not in IMAGE_CODECS:
         raise ConfigError(f"--image-codec must be one of {', '.join(IMAGE_CODECS)}, got {config.image_codec!r}")
-    try:
-        env = spec.make_env(obs_type="environment_state_agent_pos", camera_names=config.cameras, **config.env_kwargs)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+    expert_options(spec, config.expert_options)  # refuse unknown options before a store exists
+    env = recording_env(spec, config.cameras, config.env_kwargs)
     base = env.unwrapped
     described = {
         "fps": base.metadata["render_fps"],
@@ -70,7 +69,7 @@ def validate_config(config: GenerationConfig) -> dict[str, Any]:
 
 def store_attrs(config: GenerationConfig, described: dict[str, Any]) -> dict[str, Any]:
     """Root attributes written when a store is created."""
-    spec = get_task(config.task)
+    spec = config.spec
     versions = {pkg: _version(pkg) for pkg in ("mujoco-datagen", "mujoco", "mink", "numpy", "zarr", "gymnasium")}
     return {
         "task": config.task,
@@ -79,6 +78,7 @@ def store_attrs(config: GenerationConfig, described: dict[str, Any]) -> dict[str
         "cameras": list(config.cameras),
         "depth": config.depth,
         "expert": spec.expert,
+        "expert_options": expert_options(spec, config.expert_options),
         "noise": config.noise,
         "base_seed": config.base_seed,
         "image_codec": config.image_codec,
@@ -104,7 +104,9 @@ def open_output(config: GenerationConfig, out: Path, resume: bool, overwrite: bo
         store = EpisodeStore.open(out, mode="r+")
         wanted = store_attrs(config, described)
         for key in RESUME_KEYS:
-            if _normalise(store.attrs.get(key)) != _normalise(wanted[key]):
+            # Stores written before expert options existed ran the spec's defaults.
+            stored = store.attrs.get(key, wanted[key] if key == "expert_options" else None)
+            if _normalise(stored) != _normalise(wanted[key]):
                 raise StoreError(f"cannot resume {out}: its {key} is {store.attrs.get(key)!r}, this run asks {wanted[key]!r}")
         return store
     if zarr_format not in (2, 3):

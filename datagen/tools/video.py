@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from datagen.errors import ConfigError, UnknownCameraError
-from datagen.store import EpisodeStore, image_key
+from datagen.store.format import EpisodeStore, image_key
 
 #: libx264 with yuv420p needs even sides; imageio pads up to this block size instead of failing.
 MACRO_BLOCK_PX = 2

@@ -6,9 +6,9 @@ from pathlib import Path
 from typing import Callable
 
 from datagen.errors import ConfigError
-from datagen.rollout import FrameRecorder
-from datagen.store import EpisodeStore, depth_key, image_key, is_frame_key
-from datagen.tasks import get_task
+from datagen.pipeline.config import env_from_store
+from datagen.pipeline.rollout import FrameRecorder
+from datagen.store.format import EpisodeStore, depth_key, image_key, is_frame_key
 
 
 def render_store(
@@ -28,15 +28,11 @@ def render_store(
     if Path(out).resolve() == Path(source).resolve():
         raise ConfigError("--out must differ from the source store (the source is never modified)")
     attrs = src.attrs
+    env = env_from_store(attrs, cameras, image_size)
+    base = env.unwrapped
     env_kwargs = dict(attrs["env_kwargs"])
     if image_size is not None:
         env_kwargs["image_size"] = list(image_size)
-    try:
-        env = get_task(attrs["task"]).make_env(obs_type="environment_state_agent_pos", camera_names=cameras,
-                                               **env_kwargs)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
-    base = env.unwrapped
     new_attrs = {k: v for k, v in attrs.items() if k != "schema"}
     new_attrs.update(cameras=list(cameras), depth=depth, env_kwargs=env_kwargs, image_size=list(base.image_size),
                      rendered_from=str(source))

@@ -8,22 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from datagen.rollout import Rollout, compare_states, replay_actions, run_expert
-from datagen.store import depth_key, image_key
-from datagen.tasks import get_task
+from datagen.pipeline.config import GenerationConfig, recording_env
+from datagen.pipeline.rollout import Rollout, compare_states, replay_actions, run_expert
+from datagen.store.format import depth_key, image_key
+from experts import make_expert
 
-
-@dataclass(frozen=True)
-class GenerationConfig:
-    """Settings shared by every attempt of one ``datagen run``."""
-
-    task: str
-    env_kwargs: dict[str, Any]  # mode, image_size, image_quality
-    cameras: tuple[str, ...]
-    depth: bool = False
-    noise: float = 0.0
-    base_seed: int = 0
-    image_codec: str = "lz4"
+__all__ = ["AttemptResult", "AttemptRunner", "GenerationConfig", "episode_arrays"]
 
 
 @dataclass
@@ -44,13 +34,11 @@ class AttemptRunner:
     """Owns a rollout env, a separate replay env and the expert of one worker."""
 
     def __init__(self, config: GenerationConfig) -> None:
-        spec = get_task(config.task)
+        spec = config.spec
         self.config = config
-        self._rollout_env = spec.make_env(obs_type="environment_state_agent_pos", camera_names=(), **config.env_kwargs)
-        self._replay_env = spec.make_env(
-            obs_type="environment_state_agent_pos", camera_names=config.cameras, **config.env_kwargs
-        )
-        self._expert = spec.make_expert()
+        self._rollout_env = recording_env(spec, (), config.env_kwargs)
+        self._replay_env = recording_env(spec, config.cameras, config.env_kwargs)
+        self._expert = make_expert(spec, config.expert_options)
 
     def run(self, attempt: int) -> AttemptResult:
         """Roll out, replay open loop, and return the verified episode (or why it failed)."""

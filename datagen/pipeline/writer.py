@@ -13,7 +13,7 @@ from typing import Any
 import numcodecs
 import numpy as np
 
-from datagen.store import EpisodeStore
+from datagen.store.format import EpisodeStore
 
 _STOP = object()
 

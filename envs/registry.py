@@ -1,0 +1,102 @@
+"""One declaration per task feeds the gymnasium registry, ``datagen list``, the factory and the docs.
+
+Each task family declares its tasks once, at the bottom of its env module::
+
+    register_task(TaskSpec("peg_stage", "datagen/PegStage-v0", PegStageEnv, max_episode_steps=100,
+                           robot="3-axis Cartesian stage ...", expert="experts.peg_stage:PegStageExpert"))
+
+Task modules are found without a list to keep in sync: every module of the ``envs`` package, every
+module named in ``DATAGEN_TASK_MODULES`` (comma-separated) and every entry point of the group
+``mujoco_datagen.tasks`` is imported once by :func:`load_task_modules`. Adding a task edits
+nothing generic. The expert is *named*, never imported here: envs do not depend on experts.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import pkgutil
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any, Mapping
+
+import gymnasium as gym
+from gymnasium.envs.registration import register, registry
+
+from envs.errors import UnknownTaskError
+
+#: Environment variable naming extra task modules (plugins, test-only tasks).
+TASK_MODULES_ENV = "DATAGEN_TASK_MODULES"
+ENTRY_POINT_GROUP = "mujoco_datagen.tasks"
+#: Modules of the ``envs`` package that declare no task.
+_INFRASTRUCTURE = {"base", "errors", "registry", "rendering", "act_sim"}
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Everything the factory and the CLI need to know about one task."""
+
+    name: str  # CLI name, e.g. "insertion"
+    env_id: str  # gym id, e.g. "datagen/AlohaInsertion-v0"
+    env_class: type  # a MujocoTaskEnv subclass
+    max_episode_steps: int
+    robot: str  # one line for `datagen list`
+    expert: str  # "module:Class" of the scripted expert, imported only by whoever runs it
+    #: Default keyword arguments of the expert; ``--expert-option key=value`` overrides them.
+    expert_options: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def default_cameras(self) -> tuple[str, ...]:
+        """The env class's default cameras (declared once, on the class)."""
+        return tuple(self.env_class.default_cameras)
+
+    @property
+    def entry_point(self) -> str:
+        """``module:Class`` of the env, as gymnasium's registry stores it."""
+        return f"{self.env_class.__module__}:{self.env_class.__qualname__}"
+
+    def make_env(self, **kwargs: Any) -> gym.Env:
+        """A new environment instance through gymnasium (kwargs go to the env constructor)."""
+        return gym.make(self.env_id, **kwargs)
+
+
+TASKS: dict[str, TaskSpec] = {}
+
+
+def register_task(spec: TaskSpec) -> TaskSpec:
+    """Add ``spec`` to the task table and to gymnasium's registry (idempotent for the same spec)."""
+    known = TASKS.get(spec.name)
+    if known is not None and known.env_id != spec.env_id:
+        raise ValueError(f"task name {spec.name!r} is already declared for {known.env_id}")
+    TASKS[spec.name] = spec
+    if spec.env_id not in registry:
+        register(id=spec.env_id, entry_point=spec.entry_point, max_episode_steps=spec.max_episode_steps)
+    return spec
+
+
+def load_task_modules() -> None:
+    """Import every module that declares tasks: the ``envs`` package, the env variable, entry points."""
+    import envs
+
+    names = [f"envs.{m.name}" for m in pkgutil.iter_modules(envs.__path__) if m.name not in _INFRASTRUCTURE]
+    names += [n.strip() for n in os.environ.get(TASK_MODULES_ENV, "").split(",") if n.strip()]
+    for name in names:
+        importlib.import_module(name)
+    for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        entry.load()
+
+
+def get_task(name: str) -> TaskSpec:
+    """The spec of task ``name``; the error lists the known tasks."""
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise UnknownTaskError(f"unknown task {name!r}; known tasks: {', '.join(TASKS)}") from None
+
+
+def task_of_env_id(env_id: str) -> TaskSpec:
+    """The spec registered under gym id ``env_id``."""
+    for spec in TASKS.values():
+        if spec.env_id == env_id:
+            return spec
+    raise UnknownTaskError(f"no task has gym id {env_id!r}")
