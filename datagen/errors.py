@@ -27,3 +27,11 @@ class UnknownCameraError(ConfigError):
 
 class ViewerError(DatagenError):
     """The rerun viewer could not be spawned, served or written to."""
+
+
+class MissingExtraError(ConfigError):
+    """A feature's optional dependency is not installed; the message names the extra that brings it."""
+
+    def __init__(self, feature: str, module: str, extra: str) -> None:
+        super().__init__(f"{feature} needs {module}: pip install 'mujoco-datagen[{extra}]'")
+        self.extra = extra

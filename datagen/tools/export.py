@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-import h5py
 import numpy as np
 
-from datagen.errors import ConfigError
+from datagen.errors import ConfigError, MissingExtraError
 from datagen.store.format import EpisodeStore, image_key
 
 FORMATS = ("hdf5",)
@@ -21,6 +20,11 @@ def export_hdf5(store_path: Path, out_dir: Path, on_episode: Callable[[int], Non
     ``/observations/images/<cam>``, ``/action``; root attrs ``sim=True``. ``qpos`` is
     ``observation.state``; ``qvel`` is its finite difference times fps (ACT reads but never
     trains on it)."""
+    try:
+        import h5py
+    except ImportError:
+        raise MissingExtraError("datagen export --format hdf5", "h5py", "export") from None
+
     store = EpisodeStore.open(store_path)
     out_dir = Path(out_dir)
     if out_dir.exists() and any(out_dir.glob("episode_*.hdf5")):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.errors import ConfigError, UnknownCameraError
+from datagen.errors import ConfigError, MissingExtraError, UnknownCameraError
 from datagen.store.format import EpisodeStore, image_key
 
 #: libx264 with yuv420p needs even sides; imageio pads up to this block size instead of failing.
@@ -25,7 +25,11 @@ def episode_frames(store: EpisodeStore, episode: int, camera: str) -> np.ndarray
 
 def write_video(path: Path, episode: int, camera: str, out: Path, fps: float | None = None) -> int:
     """Write ``camera`` of ``episode`` to ``out`` at the store's fps (or ``fps``); returns the frame count."""
-    import imageio.v2 as imageio
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401  (the ffmpeg binary imageio's mp4 writer runs)
+    except ImportError as exc:
+        raise MissingExtraError("datagen video", exc.name or "imageio", "video") from None
 
     store = EpisodeStore.open(path)
     frames = episode_frames(store, episode, camera)

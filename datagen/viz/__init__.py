@@ -1,1 +1,13 @@
-"""The rerun viewer: ``viewer`` (episodes -> recordings), ``scene`` (3-D geometry), ``names`` (plot labels)."""
+"""The rerun viewer: ``viewer`` (episodes -> recordings), ``scene`` (3-D geometry), ``names`` (plot labels).
+
+Needs the ``viz`` extra (rerun-sdk, Pillow); importing any module of this package without it
+raises :class:`datagen.errors.MissingExtraError`, which the CLI prints as one line.
+"""
+
+from datagen.errors import MissingExtraError
+
+try:
+    import PIL  # noqa: F401  (JPEG / PNG frames for rerun)
+    import rerun  # noqa: F401
+except ImportError as exc:
+    raise MissingExtraError("datagen view", exc.name or "rerun", "viz") from None
