@@ -20,6 +20,7 @@ import numpy as np
 
 from datagen.errors import ConfigError
 from datagen.store.format import EpisodeStore, is_frame_key
+from datagen.store.stats import compute_stats
 
 ACTION_KEYS = ("action", "expert_action")
 SPLITS = ("train", "val", "all")
@@ -99,10 +100,5 @@ class SequenceDataset:
 
     def stats(self) -> dict[str, dict[str, np.ndarray]]:
         """Per-dimension min / max / mean / std of each low-dimensional key over the split."""
-        rows = self._index[:, 1]  # every step of the split, once
-        out = {}
-        for key, values in self._cache.items():
-            data = values[rows].astype(np.float64)
-            out[key] = {"min": data.min(0), "max": data.max(0), "mean": data.mean(0), "std": data.std(0)}
-        return out
-
+        stats = compute_stats(self.store, keys=list(self._cache), episodes=self.episodes)
+        return {key: {name: s[name] for name in ("min", "max", "mean", "std")} for key, s in stats.items()}
