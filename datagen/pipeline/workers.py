@@ -1,8 +1,10 @@
-"""Run attempts in order: in this process, in spawned worker processes, or as Ray tasks.
+"""Run jobs in order: in this process, in spawned worker processes, or as Ray actors.
 
-Results always come back in attempt order, so the dataset does not depend on the worker
-count. Workers use the ``spawn`` start method: a process forked after the parent created
-an EGL context hangs when it renders.
+A *runner* is an object built once per worker (``runner_class(*runner_args)``) whose
+``run(job)`` turns one job number (an attempt, an evaluation seed) into a result. Results
+always come back in job order, so what is stored does not depend on the worker count.
+Workers use the ``spawn`` start method: a process forked after the parent created an EGL
+context hangs when it renders.
 """
 
 from __future__ import annotations
@@ -12,82 +14,108 @@ import itertools
 import multiprocessing
 import os
 from concurrent.futures import Future, ProcessPoolExecutor
-from typing import Iterator
+from typing import Any, Iterator, Protocol, Sequence
 
-from datagen.pipeline.attempt import AttemptResult, AttemptRunner, GenerationConfig
 from datagen.errors import ConfigError
+from datagen.pipeline.attempt import AttemptResult, AttemptRunner, GenerationConfig
 
 BACKENDS = ("local", "ray")
-_worker_runner: AttemptRunner | None = None  # one per worker process
+IN_FLIGHT_PER_WORKER = 2  # enough to hide latency, bounded memory
 
 
-def _init_worker(config: GenerationConfig, render_threads: int) -> None:
+class Runner(Protocol):
+    """What a worker holds: ``run(job)`` and ``close()``."""
+
+    def run(self, job: int) -> Any: ...
+
+    def close(self) -> None: ...
+
+
+_worker_runner: Runner | None = None  # one per worker process
+
+
+def _init_worker(runner_class: type, runner_args: tuple, render_threads: int) -> None:
     global _worker_runner
     # Mesa's software rasteriser spreads one frame over every core; with one process per core
     # that only adds contention, so each worker renders with its share of the cores.
     os.environ.setdefault("LP_NUM_THREADS", str(render_threads))
-    _worker_runner = AttemptRunner(config)
+    _worker_runner = runner_class(*runner_args)
 
 
-def _run_in_worker(attempt: int) -> AttemptResult:
+def _run_in_worker(job: int) -> Any:
     assert _worker_runner is not None, "worker was not initialised"
-    return _worker_runner.run(attempt)
+    return _worker_runner.run(job)
+
+
+def check_workers(workers: int, backend: str = "local") -> None:
+    """Refuse a worker count below 1 or an unknown backend (before any output exists)."""
+    if workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+
+
+def iter_ordered(runner_class: type, runner_args: Sequence[Any], jobs: Iterator[int], workers: int = 1,
+                 backend: str = "local") -> Iterator[Any]:
+    """Results of ``runner.run(job)`` for each job, in job order, from ``workers`` runners."""
+    check_workers(workers, backend)
+    if backend == "ray":
+        yield from _iter_ray(runner_class, tuple(runner_args), jobs, workers)
+    elif workers == 1:
+        runner = runner_class(*runner_args)
+        try:
+            yield from (runner.run(job) for job in jobs)
+        finally:
+            runner.close()
+    else:
+        yield from _iter_processes(runner_class, tuple(runner_args), jobs, workers)
 
 
 def iter_attempts(
     config: GenerationConfig, first_attempt: int, workers: int = 1, backend: str = "local"
 ) -> Iterator[AttemptResult]:
     """Endless stream of attempt results from ``first_attempt`` on, in attempt order."""
-    if workers < 1:
-        raise ConfigError(f"--workers must be at least 1, got {workers}")
-    if backend not in BACKENDS:
-        raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    attempts = itertools.count(first_attempt)
-    if backend == "ray":
-        yield from _iter_ray(config, attempts, workers)
-    elif workers == 1:
-        runner = AttemptRunner(config)
-        try:
-            yield from (runner.run(a) for a in attempts)
-        finally:
-            runner.close()
-    else:
-        yield from _iter_processes(config, attempts, workers)
+    return iter_ordered(AttemptRunner, (config,), itertools.count(first_attempt), workers, backend)
 
 
-def _iter_processes(config: GenerationConfig, attempts: Iterator[int], workers: int) -> Iterator[AttemptResult]:
-    # Keep two attempts in flight per worker: enough to hide latency, bounded memory.
+def _iter_processes(runner_class: type, runner_args: tuple, jobs: Iterator[int], workers: int) -> Iterator[Any]:
     context = multiprocessing.get_context("spawn")
     render_threads = max(1, (os.cpu_count() or 1) // workers)
     pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                               initargs=(config, render_threads))
+                               initargs=(runner_class, runner_args, render_threads))
     pending: collections.deque[Future] = collections.deque()
     try:
-        for _ in range(2 * workers):
-            pending.append(pool.submit(_run_in_worker, next(attempts)))
-        while True:
+        for job in itertools.islice(jobs, IN_FLIGHT_PER_WORKER * workers):
+            pending.append(pool.submit(_run_in_worker, job))
+        while pending:
             result = pending.popleft().result()
-            pending.append(pool.submit(_run_in_worker, next(attempts)))
+            for job in itertools.islice(jobs, 1):
+                pending.append(pool.submit(_run_in_worker, job))
             yield result
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _iter_ray(config: GenerationConfig, attempts: Iterator[int], workers: int) -> Iterator[AttemptResult]:
+def _iter_ray(runner_class: type, runner_args: tuple, jobs: Iterator[int], workers: int) -> Iterator[Any]:
     try:
         import ray
     except ImportError:
         raise ConfigError("the ray backend needs Ray: pip install 'mujoco-datagen[ray]'") from None
     if not ray.is_initialized():
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    actor_class = ray.remote(num_cpus=1)(AttemptRunner)
-    actors = [actor_class.remote(config) for _ in range(workers)]
-    pending = collections.deque()
-    for i in range(2 * workers):
-        pending.append(actors[i % workers].run.remote(next(attempts)))
-    i = 2 * workers
-    while True:
+        if os.environ.get("RAY_ADDRESS"):
+            ray.init(include_dashboard=False, log_to_driver=False)  # join the cluster; it owns the CPUs
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    actor_class = ray.remote(num_cpus=1)(runner_class)
+    actors = [actor_class.remote(*runner_args) for _ in range(workers)]
+    pending: collections.deque = collections.deque()
+    submitted = 0
+    for job in itertools.islice(jobs, IN_FLIGHT_PER_WORKER * workers):
+        pending.append(actors[submitted % workers].run.remote(job))
+        submitted += 1
+    while pending:
         result = ray.get(pending.popleft())
-        pending.append(actors[i % workers].run.remote(next(attempts)))
-        i += 1
+        for job in itertools.islice(jobs, 1):
+            pending.append(actors[submitted % workers].run.remote(job))
+            submitted += 1
         yield result

@@ -1,0 +1,199 @@
+"""``datagen eval``: closed-loop evaluation of any policy on unseen seeds.
+
+Per seed: ``reset(seed)``, ``policy.reset(env, seed)``, then ``act`` / ``step`` until the episode
+ends (success or the task's step limit). With a store output every visited state is also
+labelled by the task's expert (:class:`experts.label.ExpertLabel`, the DAgger oracle) and the
+episode is re-recorded by open-loop replay of the executed actions, exactly as ``datagen run``
+records, so failures open in ``datagen view`` and feed DAgger.
+
+Seeds default to ``EVAL_BASE_SEED`` onwards, a range ``datagen run``'s defaults (0 onwards) do not
+reach for any realistic dataset size; the store records the seeds it used.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from datagen.errors import ConfigError
+from datagen.pipeline.attempt import episode_arrays
+from datagen.pipeline.config import recording_env
+from datagen.pipeline.rollout import Rollout, action_dtype, compare_states, replay_actions
+from datagen.tools.policies import load_policy
+from envs.base import OBS_TYPES
+from envs.registry import get_task
+from experts import make_expert
+from experts.label import ExpertLabel
+
+EVAL_BASE_SEED = 1_000_000
+WILSON_Z = 1.959964  # two-sided 95 %
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """What to evaluate and how; picklable, so spawned workers rebuild the same runner."""
+
+    task: str
+    policy: str = "expert"
+    policy_args: dict[str, Any] = field(default_factory=dict)
+    obs_type: str = "environment_state_agent_pos"
+    cameras: tuple[str, ...] = ()  # the policy's cameras (pixel observations)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)  # mode, image_size, image_quality
+    record: bool = False  # label with the expert and return store arrays
+    video_camera: str | None = None
+
+
+@dataclass
+class EpisodeOutcome:
+    """One evaluation rollout."""
+
+    index: int
+    seed: int
+    success: bool
+    episode_return: float
+    final_reward: float
+    max_reward: float
+    length: int
+    data: dict[str, np.ndarray] | None = None  # store arrays (with ``record``)
+    frames: np.ndarray | None = None  # (T, H, W, 3) of ``video_camera``
+
+
+class EvalRunner:
+    """One worker's policy env, policy and (when recording) expert oracle and replay env."""
+
+    def __init__(self, config: EvalConfig, base_seed: int) -> None:
+        spec = get_task(config.task)
+        if config.obs_type not in OBS_TYPES:
+            raise ConfigError(f"--obs-type must be one of {', '.join(OBS_TYPES)}, got {config.obs_type!r}")
+        self.config, self.base_seed = config, base_seed
+        env = spec.make_env(obs_type=config.obs_type, camera_names=config.cameras, **config.env_kwargs)
+        self.env = ExpertLabel(env, make_expert(spec)) if config.record else env
+        self.policy = load_policy(config.policy, spec, config.policy_args)
+        self._replay_env = recording_env(spec, config.cameras, config.env_kwargs) if config.record else None
+        if config.video_camera is not None and config.video_camera not in env.unwrapped.available_cameras():
+            raise ConfigError(f"unknown --video-camera {config.video_camera!r}; this scene has "
+                              f"{', '.join(env.unwrapped.available_cameras())}")
+
+    def run(self, index: int) -> EpisodeOutcome:
+        """Roll the policy out on seed ``base_seed + index``."""
+        seed = self.base_seed + index
+        env, base = self.env, self.env.unwrapped
+        dtype = action_dtype(env.action_space)
+        obs, info = env.reset(seed=seed)
+        self.policy.reset(env, seed)
+        actions, labels, states, rewards, frames = [], [], [], [], []
+        done = False
+        while not done:
+            states.append(base.get_physics_state())
+            if self.config.video_camera is not None:
+                frames.append(base.renderer.rgb(base.data, self.config.video_camera, base.image_size))
+            if self.config.record:
+                labels.append(np.asarray(info["expert_action"], dtype=dtype))
+            action = np.asarray(self.policy.act(obs), dtype=dtype)
+            obs, reward, terminated, truncated, info = env.step(action)
+            actions.append(action)
+            rewards.append(reward)
+            done = terminated or truncated
+        rewards_arr = np.asarray(rewards, dtype=np.float32)
+        outcome = EpisodeOutcome(index, seed, bool(info["is_success"]), float(rewards_arr.sum()),
+                                 float(rewards_arr[-1]), float(rewards_arr.max()), len(actions),
+                                 frames=np.stack(frames) if frames else None)
+        if self.config.record:
+            rollout = Rollout(seed, np.stack(actions), np.stack(labels), np.stack(states), rewards_arr,
+                              outcome.success)
+            outcome.data = self._record(rollout)
+        return outcome
+
+    def _record(self, rollout: Rollout) -> dict[str, np.ndarray]:
+        """Store arrays of a rollout by open-loop replay (the simulator is deterministic: checked)."""
+        replay = replay_actions(self._replay_env, rollout.seed, rollout.actions)
+        mismatch = compare_states(rollout.physics_states, replay.physics_states)
+        if mismatch is not None:
+            raise RuntimeError(f"replay of evaluation seed {rollout.seed} diverged: {mismatch}")
+        return episode_arrays(rollout, replay)
+
+    def close(self) -> None:
+        """Close the envs."""
+        self.env.close()
+        if self._replay_env is not None:
+            self._replay_env.close()
+
+
+def wilson_interval(successes: int, n: int, z: float = WILSON_Z) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate ``successes / n``."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass
+class EvalReport:
+    """Aggregate of an evaluation: success rate and interval, returns, final reward stages."""
+
+    task: str
+    policy: str
+    seeds: list[int]
+    successes: list[bool]
+    returns: list[float]
+    final_rewards: list[float]
+    lengths: list[int]
+
+    @classmethod
+    def of(cls, task: str, policy: str, outcomes: list[EpisodeOutcome]) -> "EvalReport":
+        """Collect ``outcomes`` (in seed order)."""
+        return cls(task, policy, [o.seed for o in outcomes], [o.success for o in outcomes],
+                   [o.episode_return for o in outcomes], [o.final_reward for o in outcomes],
+                   [o.length for o in outcomes])
+
+    @property
+    def n(self) -> int:
+        """Rollouts evaluated."""
+        return len(self.seeds)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready numbers: success rate with its 95 % Wilson interval, return, stages."""
+        k = int(sum(self.successes))
+        low, high = wilson_interval(k, self.n)
+        stages = np.floor(np.asarray(self.final_rewards, dtype=np.float64)).astype(int)
+        values, counts = np.unique(stages, return_counts=True)
+        return {
+            "task": self.task, "policy": self.policy, "n": self.n, "successes": k,
+            "success_rate": k / self.n if self.n else 0.0, "success_ci95": [low, high],
+            "return_mean": float(np.mean(self.returns)), "return_std": float(np.std(self.returns)),
+            "final_reward_mean": float(np.mean(self.final_rewards)),
+            "final_reward_std": float(np.std(self.final_rewards)),
+            "final_stage_counts": {str(int(v)): int(c) for v, c in zip(values, counts)},
+            "length_mean": float(np.mean(self.lengths)),
+            "seeds": [self.seeds[0], self.seeds[-1]] if self.seeds else [],
+        }
+
+
+def evaluate(config: EvalConfig, n: int, base_seed: int = EVAL_BASE_SEED, *, workers: int = 1,
+             store: Any = None, video: Any = None, on_outcome: Any = None) -> EvalReport:
+    """Run ``n`` rollouts on seeds ``base_seed ..`` and aggregate them.
+
+    ``store`` (an :class:`~datagen.store.format.EpisodeStore`) receives every rollout, success or not;
+    ``video`` (a :class:`~datagen.tools.rollout_video.RolloutVideo`) every rollout's frames."""
+    from datagen.pipeline.workers import iter_ordered
+
+    if n < 1:
+        raise ConfigError(f"--n must be at least 1, got {n}")
+    outcomes: list[EpisodeOutcome] = []
+    for outcome in iter_ordered(EvalRunner, (config, base_seed), iter(range(n)), workers):
+        if store is not None:
+            store.add_episode(outcome.data, {"seed": outcome.seed, "success": outcome.success,
+                                             "return": outcome.episode_return, "attempt": outcome.index})
+        if video is not None and outcome.frames is not None:
+            video.add(outcome.frames, f"seed {outcome.seed}  {'success' if outcome.success else 'failure'}",
+                      outcome.success)
+        outcome.data = outcome.frames = None  # keep only the numbers
+        outcomes.append(outcome)
+        if on_outcome is not None:
+            on_outcome(outcome, outcomes)
+    return EvalReport.of(config.task, config.policy, outcomes)

@@ -1,0 +1,89 @@
+"""Policies for ``datagen eval`` / ``dagger``: load ``module:factory`` (or ``file.py:factory``), or a built-in.
+
+A policy is any object with ``reset(env, seed)`` and ``act(obs) -> action`` (the Expert protocol),
+so a scripted expert, a random policy and a trained network are evaluated the same way.
+
+    --policy expert                                   the task's scripted expert (the 100 % sanity case)
+    --policy random                                   uniform samples of the action space (the floor)
+    --policy experts.peg_stage:PegStageExpert         any importable factory (class or function)
+    --policy bench/learners/peg_stage_cnn.py:load --policy-arg checkpoint=peg.pt
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import gymnasium as gym
+
+from datagen.errors import ConfigError
+from envs.registry import TaskSpec
+from experts import make_expert
+
+BUILTIN_POLICIES = ("expert", "random")
+
+
+class RandomPolicy:
+    """Uniformly random actions, seeded per episode: the floor every learner must beat."""
+
+    def __init__(self) -> None:
+        self._space: gym.Space | None = None
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        """Seed the action space's sampler with the episode seed."""
+        self._space = env.action_space
+        self._space.seed(seed)
+
+    def act(self, obs: Any) -> Any:
+        """One uniform sample of the action space."""
+        return self._space.sample()
+
+
+def _import_factory(text: str) -> Callable[..., Any]:
+    module_name, sep, attr = text.rpartition(":")
+    if not sep or not module_name or not attr:
+        raise ConfigError(f"--policy must be 'expert', 'random', 'module:factory' or 'file.py:factory', got {text!r}")
+    try:
+        if module_name.endswith(".py"):
+            path = Path(module_name)
+            if not path.is_file():
+                raise ImportError(f"no file {path}")
+            spec = importlib.util.spec_from_file_location(path.stem, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[path.stem] = module  # spawned workers and pickling find it by name
+            spec.loader.exec_module(module)
+        else:
+            if os.getcwd() not in sys.path:
+                sys.path.insert(0, os.getcwd())  # as `python -m` does: local modules are importable
+            module = importlib.import_module(module_name)
+        return getattr(module, attr)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"cannot import policy {text!r}: {exc}") from None
+
+
+def load_policy(text: str, spec: TaskSpec, args: Mapping[str, Any] | None = None) -> Any:
+    """Build the policy named by ``text`` with keyword ``args``; refuse one without ``reset``/``act``."""
+    args = dict(args or {})
+    if text == "expert":
+        return make_expert(spec, args)
+    if text == "random":
+        if args:
+            raise ConfigError(f"the random policy takes no --policy-arg, got {sorted(args)}")
+        return RandomPolicy()
+    factory = _import_factory(text)
+    try:
+        inspect.signature(factory).bind(**args)
+    except TypeError as exc:
+        raise ConfigError(f"policy factory {text!r} does not accept {sorted(args)}: {exc}") from None
+    except ValueError:
+        pass  # no signature to check (a builtin); let the call decide
+    policy = factory(**args)
+    missing = [name for name in ("reset", "act") if not callable(getattr(policy, name, None))]
+    if missing:
+        raise ConfigError(f"policy {text!r} returned {type(policy).__name__}, which has no {' or '.join(missing)}()")
+    return policy
