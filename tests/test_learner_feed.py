@@ -69,10 +69,11 @@ def test_hdf5_export_has_act_layout(store_path, tmp_path):
     assert len(files) == 5
     store = EpisodeStore.open(store_path)
     with h5py.File(out / "episode_0.hdf5", "r") as f:
-        length = store.episode_lengths()[0]
-        assert f["observations/qpos"].shape == (length, 3)
-        assert f["observations/images/front"].shape == (length, 24, 32, 3)
-        np.testing.assert_array_equal(f["action"][:], store.get_episode(0, ["action"])["action"])
+        length = store.episode_lengths()[0]  # padded to the task's 100 steps (ACT stacks whole episodes)
+        assert f.attrs["length"] == length
+        assert f["observations/qpos"].shape == (100, 3)
+        assert f["observations/images/front"].shape == (100, 24, 32, 3)
+        np.testing.assert_array_equal(f["action"][:length], store.get_episode(0, ["action"])["action"])
     again = run_cli("export", str(store_path), "--out", str(out))
     assert again.returncode == 2 and "already holds" in again.stderr
 

@@ -1,0 +1,158 @@
+"""``datagen export``: a store in the on-disk format of another learner, read by its own loader.
+
+| format             | output                   | read by                                           |
+|--------------------|--------------------------|---------------------------------------------------|
+| `hdf5`             | folder of episode_K.hdf5 | ACT (`utils.load_data` / `get_norm_stats`)        |
+| `lerobot`          | LeRobotDataset v3.0 dir  | LeRobot (`LeRobotDataset(repo_id, root=DIR)`)     |
+| `diffusion-policy` | zarr v2 ReplayBuffer     | Diffusion Policy (`ReplayBuffer.copy_from_path`)  |
+
+Every format shares the same checks and the same write discipline, done here once: the source
+must be a store with committed episodes, the cameras asked for must be stored, an existing
+output is replaced only with ``overwrite`` (and only if it looks like an export of that format),
+and the export is written into a hidden sibling folder that is renamed into place at the end,
+so a failed or interrupted export leaves nothing behind. Each format module provides
+``check(store, options)`` (raise :class:`ConfigError` before anything is written),
+``write(store, out, options, advance)`` and ``looks_like(path)``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Callable, Iterator
+
+import numpy as np
+
+from datagen.errors import ConfigError, StoreError, StoreExistsError, UnknownCameraError
+from datagen.store.format import EpisodeStore
+
+#: format name -> (module in this package, one line for --help).
+FORMATS: dict[str, tuple[str, str]] = {
+    "hdf5": ("hdf5", "ACT's episode_<k>.hdf5 files, episodes padded to one length"),
+    "lerobot": ("lerobot", "LeRobotDataset v3.0 (parquet + AV1/h264 mp4, or PNG images)"),
+    "diffusion-policy": ("diffusion_policy", "Diffusion Policy's zarr v2 ReplayBuffer (dot-free keys)"),
+}
+VIDEO_CODECS = ("av1", "h264")
+IMAGE_MODES = ("video", "image")
+
+Advance = Callable[[int], None]
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """Format options; each format reads the ones it understands."""
+
+    cameras: tuple[str, ...] | None = None  # None: every stored camera
+    video_codec: str = "av1"  # lerobot
+    images: str = "video"  # lerobot: "video" (mp4) or "image" (PNG per frame)
+    episode_length: int | None = None  # hdf5: pad to this many steps (default: max_episode_steps)
+    task_description: str | None = None  # lerobot: the natural-language task string
+
+
+@dataclass(frozen=True)
+class ExportReport:
+    """What an export wrote and how fast."""
+
+    format: str
+    out: Path
+    episodes: int
+    frames: int  # source steps exported
+    seconds: float
+    bytes: int
+
+    @property
+    def frames_per_second(self) -> float:
+        """Source steps exported per second of wall time."""
+        return self.frames / self.seconds if self.seconds > 0 else float("inf")
+
+    @property
+    def bytes_per_frame(self) -> float:
+        """Output bytes per source step."""
+        return self.bytes / self.frames if self.frames else 0.0
+
+
+def format_module(name: str) -> ModuleType:
+    """The module that writes format ``name`` (imported on demand: pyarrow / av are optional)."""
+    if name not in FORMATS:
+        raise ConfigError(f"unknown --format {name!r}; choose one of {', '.join(FORMATS)}")
+    return importlib.import_module(f"{__name__}.{FORMATS[name][0]}")
+
+
+def export_cameras(store: EpisodeStore, options: ExportOptions) -> list[str]:
+    """The cameras to export: ``options.cameras`` (checked against the store) or all stored ones."""
+    stored = store.cameras()
+    if options.cameras is None:
+        return stored
+    unknown = [c for c in options.cameras if c not in stored]
+    if unknown:
+        raise UnknownCameraError(f"camera {unknown[0]!r} has no frames in {store.path}; stored: "
+                                 f"{', '.join(stored) or 'none'}")
+    return list(options.cameras)
+
+
+def iter_rows(store: EpisodeStore, key: str, rows: slice) -> Iterator[np.ndarray]:
+    """Blocks of ``data/<key>[rows]`` split at the array's time chunks (one chunk in memory at a time)."""
+    array = store.array(key)
+    chunk = int(array.chunks[0])
+    lo = rows.start
+    while lo < rows.stop:
+        hi = min(rows.stop, (lo // chunk + 1) * chunk)
+        yield np.asarray(array[lo:hi])
+        lo = hi
+
+
+def _tree_bytes(path: Path) -> int:
+    if path.is_file():
+        return path.stat().st_size
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def _check_output(src: Path, out: Path, module: ModuleType, fmt: str, overwrite: bool) -> None:
+    src_r, out_r = src.resolve(), out.resolve()
+    if out_r == src_r or src_r in out_r.parents or out_r in src_r.parents:
+        raise ConfigError(f"--out {out} overlaps the source store {src}")
+    if not out.exists() or (out.is_dir() and not any(out.iterdir())):
+        return
+    if not overwrite:
+        raise StoreExistsError(f"{out} exists and already holds files; pass --overwrite to replace it")
+    if not module.looks_like(out):
+        raise StoreError(f"{out} is not a {fmt} export; refusing to replace it")
+
+
+def export(src: Path, out: Path, fmt: str, options: ExportOptions = ExportOptions(), overwrite: bool = False,
+           on_start: Callable[[int], Advance] | None = None) -> ExportReport:
+    """Export store ``src`` to ``out`` in format ``fmt``; ``on_start(total_steps)`` returns a progress callback."""
+    src, out = Path(src), Path(out)
+    module = format_module(fmt)
+    if options.video_codec not in VIDEO_CODECS:
+        raise ConfigError(f"--video-codec must be one of {', '.join(VIDEO_CODECS)}, got {options.video_codec!r}")
+    if options.images not in IMAGE_MODES:
+        raise ConfigError(f"--images must be one of {', '.join(IMAGE_MODES)}, got {options.images!r}")
+    store = EpisodeStore.open(src)
+    if store.n_episodes == 0:
+        raise StoreError(f"{src} has no committed episodes to export")
+    export_cameras(store, options)
+    module.check(store, options)
+    _check_output(src, out, module, fmt, overwrite)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create {out.parent}: {exc.strerror or exc}") from None
+    partial = out.parent / f".{out.name}.partial-{os.getpid()}"
+    advance = on_start(store.n_steps) if on_start is not None else (lambda n: None)
+    start = time.perf_counter()
+    try:
+        module.write(store, partial, options, advance)
+        if out.exists():
+            shutil.rmtree(out) if out.is_dir() else out.unlink()
+        partial.rename(out)
+    except BaseException:  # interrupted or failed: leave no half-written export behind
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    seconds = time.perf_counter() - start
+    return ExportReport(fmt, out, store.n_episodes, store.n_steps, seconds, _tree_bytes(out))
