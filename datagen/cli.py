@@ -315,16 +315,40 @@ def render(
 @app.command()
 def export(
     path: Path = typer.Argument(..., help="A datagen store."),
-    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
-    format: str = typer.Option("hdf5", "--format", help="hdf5 (ACT's episode_<k>.hdf5 layout)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder (a .zarr path for diffusion-policy)."),
+    format: str = typer.Option("hdf5", "--format", help="hdf5 (ACT), lerobot (LeRobotDataset v3.0) or "
+                               "diffusion-policy (zarr v2 ReplayBuffer)."),
+    cameras: Optional[str] = typer.Option(None, "--cameras", help="Cameras to export (default: all stored)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing export of this format."),
+    video_codec: str = typer.Option("av1", "--video-codec", help="lerobot videos: av1 or h264."),
+    images: str = typer.Option("video", "--images", help="lerobot cameras: video (mp4) or image (lossless PNG)."),
+    episode_length: Optional[int] = typer.Option(None, "--episode-length", help="hdf5: pad every episode to "
+                                                 "this many steps (default: the task's max episode steps)."),
+    task_description: Optional[str] = typer.Option(None, "--task-description",
+                                                   help="lerobot: the natural-language task string."),
 ) -> None:
-    """Export a store for other learners (ACT-style HDF5 episodes)."""
-    from datagen.tools.export import FORMATS, export_hdf5
+    """Export a store so ACT, LeRobot or Diffusion Policy read it with their own loaders."""
+    from datagen.tools.export import ExportOptions
+    from datagen.tools.export import export as run_export
 
-    if format not in FORMATS:
-        raise ConfigError(f"unknown --format {format!r}; choose one of {', '.join(FORMATS)}")
-    count = export_hdf5(path, out)
-    out_console.print(f"wrote {count} episodes to {out}")
+    chosen = parse_cameras(cameras, ()) if cameras is not None else None
+    options = ExportOptions(cameras=chosen, video_codec=video_codec, images=images,
+                            episode_length=episode_length, task_description=task_description)
+    progress = Progress(TextColumn(f"export {format}"), BarColumn(), TextColumn("{task.completed}/{task.total} frames"),
+                        TimeElapsedColumn(), TimeRemainingColumn(), console=err_console)
+
+    def start(total: int):  # called once the checks passed: errors print without a bar
+        progress.start()
+        bar = progress.add_task("export", total=total)
+        return lambda n: progress.advance(bar, n)
+
+    try:
+        report = run_export(path, out, format, options, overwrite=overwrite, on_start=start)
+    finally:
+        if progress.live.is_started:
+            progress.stop()
+    out_console.print(f"wrote {report.episodes} episodes ({report.frames} frames) to {report.out}: "
+                      f"{report.frames_per_second:.0f} frames/s, {report.bytes_per_frame / 1024:.1f} KiB/frame")
 
 
 @app.command("eval")
