@@ -79,3 +79,17 @@ def test_bad_policies_get_one_line_and_no_store(tmp_path):
     assert_one_line_error(run_cli("eval", "-t", "peg_stage", "--policy", "random", "-a", "x=1"), "no --policy-arg")
     assert_one_line_error(run_cli("eval", "-t", "peg_stage", "--n", "0"), "--n")
     assert not out.exists()
+
+
+def test_a_bug_inside_a_policy_is_a_traceback_not_bad_input(tmp_path):
+    policy = tmp_path / "broken.py"
+    policy.write_text(
+        "class Broken:\n"
+        "    def reset(self, env, seed=None):\n"
+        "        pass\n"
+        "    def act(self, obs):\n"
+        "        raise ValueError('shape mismatch inside the network')\n"
+    )
+    result = run_cli("eval", "-t", "peg_stage", "--policy", f"{policy}:Broken", "--n", "1")
+    assert result.returncode == 1, result.stderr  # a ValueError is not mapped to "bad input" (exit 2)
+    assert "Traceback" in result.stderr and "shape mismatch inside the network" in result.stderr
