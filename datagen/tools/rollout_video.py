@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.errors import ConfigError
+from datagen.errors import ConfigError, MissingExtraError
 
 SUCCESS_RGB = (40, 170, 60)
 FAILURE_RGB = (200, 50, 40)
@@ -33,8 +33,10 @@ class RolloutVideo:
     def __init__(self, path: Path, fps: float) -> None:
         try:
             import imageio.v2 as imageio
-        except ImportError:
-            raise ConfigError("--video needs imageio: pip install 'mujoco-datagen[video]'") from None
+            import imageio_ffmpeg  # noqa: F401  (the ffmpeg binary imageio's mp4 writer runs)
+            import PIL  # noqa: F401  (captions)
+        except ImportError as exc:
+            raise MissingExtraError("--video", exc.name or "imageio", "video") from None
         path = Path(path)
         if not path.parent.is_dir():
             raise ConfigError(f"cannot write {path}: {path.parent} is not a directory")

@@ -7,7 +7,7 @@ raises :class:`datagen.errors.MissingExtraError`, which the CLI prints as one li
 from datagen.errors import MissingExtraError
 
 try:
-    import PIL  # noqa: F401  (JPEG / PNG frames for rerun)
     import rerun  # noqa: F401
+    import PIL  # noqa: F401  (JPEG / PNG frames for rerun)
 except ImportError as exc:
     raise MissingExtraError("datagen view", exc.name or "rerun", "viz") from None

@@ -28,7 +28,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from datagen.errors import ConfigError, StoreError, StoreExistsError, UnknownCameraError
+from datagen.errors import ConfigError, MissingExtraError, StoreError, StoreExistsError, UnknownCameraError
 from datagen.store.format import EpisodeStore
 
 #: format name -> (module in this package, one line for --help).
@@ -80,7 +80,12 @@ def format_module(name: str) -> ModuleType:
     """The module that writes format ``name`` (imported on demand: pyarrow / av are optional)."""
     if name not in FORMATS:
         raise ConfigError(f"unknown --format {name!r}; choose one of {', '.join(FORMATS)}")
-    return importlib.import_module(f"{__name__}.{FORMATS[name][0]}")
+    try:
+        return importlib.import_module(f"{__name__}.{FORMATS[name][0]}")
+    except ImportError as exc:  # h5py, pyarrow, av: the export extra
+        if exc.name is None or exc.name.startswith(__name__):
+            raise
+        raise MissingExtraError(f"datagen export --format {name}", exc.name, "export") from None
 
 
 def export_cameras(store: EpisodeStore, options: ExportOptions) -> list[str]:
