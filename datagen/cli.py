@@ -131,13 +131,12 @@ def run(
 
     With --resume, settings not given on the command line are taken from the store."""
     from datagen.pipeline.config import GenerationConfig
-    from datagen.pipeline.factory import generate, prepare_output
+    from datagen.pipeline.factory import check_run_settings, generate, prepare_output
     from datagen.store.format import EpisodeStore
     from envs.registry import get_task
 
     spec = get_task(task)
-    if n < 1:
-        raise ConfigError(f"--n must be at least 1, got {n}")
+    check_run_settings(n, workers, backend, max_attempts)
     out = out or Path("data") / f"{spec.name}.zarr"
     stored = EpisodeStore.open(out).attrs if resume and out.exists() else {}
     stored_kwargs = stored.get("env_kwargs", {})

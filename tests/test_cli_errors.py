@@ -87,3 +87,18 @@ def test_unwritable_output(tmp_path):
 
 def test_bad_image_size():
     assert_one_line_error(run_cli("run", "-t", "peg_stage", "--image-size", "big"), "--image-size")
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--seed", "-5"], "--seed"),
+    (["--noise", "nan"], "--noise"),
+    (["--max-attempts", "0"], "--max-attempts"),
+    (["--workers", "0"], "--workers"),
+    (["--backend", "nope"], "backend"),
+    (["--image-size", "99999x99999"], "maximum side"),
+    (["--image-size", "4000x4000", "--cameras", "top,angle,left_wrist,right_wrist"], "GiB"),
+])
+def test_impossible_settings_are_refused_before_a_store_exists(tmp_path, args, needle):
+    out = tmp_path / "x.zarr"
+    assert_one_line_error(run_cli("run", "-t", "insertion", "-n", "1", "-o", str(out), *args), needle)
+    assert not out.exists()

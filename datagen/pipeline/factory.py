@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections
 import datetime
+import math
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -15,10 +16,14 @@ from datagen.pipeline.config import GenerationConfig, recording_env
 from datagen.errors import ConfigError, StoreError
 from datagen.store.format import IMAGE_CODECS, EpisodeStore
 from experts import expert_options
-from datagen.pipeline.workers import iter_attempts
+from datagen.pipeline.workers import check_workers, iter_attempts
 from datagen.pipeline.writer import BackgroundWriter
 
 #: Root attributes that must agree for ``--resume`` to continue a store.
+#: Largest image side accepted (MuJoCo's offscreen buffer grows to it; beyond is a typo, not a camera).
+MAX_IMAGE_SIDE_PX = 4096
+#: Share of the available memory one worker's per-episode frame buffers may take.
+FRAME_MEMORY_SHARE = 0.5
 RESUME_KEYS = ("task", "env_kwargs", "cameras", "depth", "noise", "base_seed", "expert_options")
 
 
@@ -49,13 +54,19 @@ class RunSummary:
 def validate_config(config: GenerationConfig) -> dict[str, Any]:
     """Check task, cameras and sizes by building the env once; returns its description."""
     spec = config.spec
-    if config.noise < 0:
-        raise ConfigError(f"--noise must be >= 0, got {config.noise}")
+    if not math.isfinite(config.noise) or config.noise < 0:
+        raise ConfigError(f"--noise must be a finite number >= 0, got {config.noise}")
+    if config.base_seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {config.base_seed}")
     if config.image_codec not in IMAGE_CODECS:
         raise ConfigError(f"--image-codec must be one of {', '.join(IMAGE_CODECS)}, got {config.image_codec!r}")
     expert_options(spec, config.expert_options)  # refuse unknown options before a store exists
+    size = config.env_kwargs.get("image_size")
+    if size is not None and max(size) > MAX_IMAGE_SIDE_PX:
+        raise ConfigError(f"--image-size {size[0]}x{size[1]} is above the maximum side of {MAX_IMAGE_SIDE_PX} px")
     env = recording_env(spec, config.cameras, config.env_kwargs)
     base = env.unwrapped
+    _check_frame_memory(config, base.image_size, spec.max_episode_steps)
     described = {
         "fps": base.metadata["render_fps"],
         "image_size": list(base.image_size),
@@ -65,6 +76,36 @@ def validate_config(config: GenerationConfig) -> dict[str, Any]:
     }
     env.close()
     return described
+
+
+def check_run_settings(n: int, workers: int, backend: str, max_attempts: int | None) -> None:
+    """Refuse impossible run settings before any store exists."""
+    if n < 1:
+        raise ConfigError(f"--n must be at least 1, got {n}")
+    if max_attempts is not None and max_attempts < 1:
+        raise ConfigError(f"--max-attempts must be at least 1, got {max_attempts}")
+    check_workers(workers, backend)
+
+
+def _available_memory_bytes() -> int | None:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None  # not Linux: no check
+
+
+def _check_frame_memory(config: GenerationConfig, image_size: tuple[int, int], max_steps: int) -> None:
+    """Refuse a run whose per-episode frame buffers could not fit in the memory available now."""
+    height, width = image_size
+    per_step = len(config.cameras) * height * width * (3 + (4 if config.depth else 0))
+    needed = per_step * max_steps
+    available = _available_memory_bytes()
+    if per_step and available is not None and needed > FRAME_MEMORY_SHARE * available:
+        raise ConfigError(f"--image-size {height}x{width} with {len(config.cameras)} camera(s) needs up to "
+                          f"{needed / 2**30:.1f} GiB of frames per episode; {available / 2**30:.1f} GiB is available")
 
 
 def store_attrs(config: GenerationConfig, described: dict[str, Any]) -> dict[str, Any]:
