@@ -15,6 +15,8 @@ arm file attached twice, with prefixes ``left/`` and ``right/``.
 
 from __future__ import annotations
 
+import abc
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -24,6 +26,7 @@ from gymnasium import spaces
 import assets
 from envs.base import MujocoTaskEnv
 from envs.registry import TaskSpec, register_task
+from envs.state import ArmState, Pose, TaskState
 
 SIDES = ("left", "right")
 ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
@@ -81,6 +84,56 @@ def build_model(task_xml: str = SCENE_XML) -> mujoco.MjModel:
 TOP_STAGE = 4  # ACT's reward scale: 0..4, success only at 4
 
 
+@dataclass(frozen=True, eq=False)
+class AlohaState(TaskState):
+    """Both arms (keys ``"left"``, ``"right"``) at simulation time ``time`` (s)."""
+
+    time: float
+    arms: dict[str, ArmState]
+
+
+@dataclass(frozen=True)
+class InsertionContacts:
+    """Contacts of the insertion task (pads and props in either geom order)."""
+
+    left_touch_socket: bool
+    right_touch_peg: bool
+    peg_touch_table: bool
+    socket_touch_table: bool
+    peg_touch_socket: bool
+    peg_touch_pin: bool
+
+
+@dataclass(frozen=True, eq=False)
+class AlohaInsertionState(AlohaState):
+    """Arms, peg and socket poses, the peg tip in the socket frame (m), contacts, stage 0..4."""
+
+    peg: Pose
+    socket: Pose
+    peg_tip_in_socket: np.ndarray
+    contacts: InsertionContacts
+    stage: int
+
+
+@dataclass(frozen=True)
+class TransferContacts:
+    """Contacts of the transfer task; ``left_grasp_box``: both left pads on the cube."""
+
+    right_touch_box: bool
+    left_touch_box: bool
+    left_grasp_box: bool
+    box_touch_table: bool
+
+
+@dataclass(frozen=True, eq=False)
+class AlohaTransferState(AlohaState):
+    """Arms, cube pose, contacts, stage 0..4."""
+
+    box: Pose
+    contacts: TransferContacts
+    stage: int
+
+
 class AlohaEnv(MujocoTaskEnv):
     """Shared bimanual ALOHA machinery: arms, grippers, action/observation layout, contacts."""
 
@@ -94,22 +147,21 @@ class AlohaEnv(MujocoTaskEnv):
 
     def _setup_task(self) -> None:
         m = self.model
-        self._arm_qpos = {s: np.array([m.joint(f"{s}/{j}").qposadr[0] for j in ARM_JOINTS]) for s in SIDES}
+        self._arm_qpos = {s: self.qpos_indices([f"{s}/{j}" for j in ARM_JOINTS]) for s in SIDES}
         self._arm_ctrl = {s: np.array([m.actuator(f"{s}/{j}").id for j in ARM_JOINTS]) for s in SIDES}
-        self._finger_qpos = {
-            s: (m.joint(f"{s}/left_finger").qposadr[0], m.joint(f"{s}/right_finger").qposadr[0]) for s in SIDES
-        }
+        self._finger_qpos = {s: tuple(self.qpos_indices([f"{s}/left_finger", f"{s}/right_finger"])) for s in SIDES}
         self._finger_ctrl = {
             s: (m.actuator(f"{s}/left_finger").id, m.actuator(f"{s}/right_finger").id) for s in SIDES
         }
         self._pads = {s: (m.geom(f"{s}/left_pad").id, m.geom(f"{s}/right_pad").id) for s in SIDES}
-        self._tcp = {s: m.site(f"{s}/tcp").id for s in SIDES}
         self._table = m.geom("table").id
         self._setup_props()
 
+    @abc.abstractmethod
     def _setup_props(self) -> None:
         """Look up the task's prop ids."""
 
+    @abc.abstractmethod
     def _place_props(self, rng: np.random.Generator) -> None:
         """Put the props at their initial poses."""
 
@@ -176,35 +228,31 @@ class AlohaEnv(MujocoTaskEnv):
         high = self.action_space.high.astype(np.float64) + slack
         return low.astype(np.float32), high.astype(np.float32)
 
-    def tcp_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
-        """World position and quaternion (w x y z) of one gripper's tool centre point."""
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._tcp[side]])
-        return self.data.site_xpos[self._tcp[side]].copy(), quat
+    def tcp_pose(self, side: str) -> Pose:
+        """World pose of one gripper's tool centre point."""
+        return self.site_pose(f"{side}/tcp")
 
-    def body_pose(self, body: str) -> tuple[np.ndarray, np.ndarray]:
-        """World position and quaternion (w x y z) of a body."""
-        b = self.model.body(body).id
-        return self.data.xpos[b].copy(), self.data.xquat[b].copy()
+    def arm_state(self, side: str) -> ArmState:
+        """Joints, gripper opening, TCP pose and base position of one arm."""
+        return ArmState(
+            joints=self.joint_positions(side),
+            gripper=self.gripper_opening(side),
+            tcp=self.tcp_pose(side),
+            base_pos=self.body_pose(f"{side}/base_link").pos,
+        )
 
-    def stage(self, contacts: dict[str, bool] | None = None) -> int:
+    def arm_states(self) -> dict[str, ArmState]:
+        """:meth:`arm_state` of both arms, left first."""
+        return {s: self.arm_state(s) for s in SIDES}
+
+    @abc.abstractmethod
+    def stage(self, contacts: Any = None) -> int:
         """Contact stage 0..4 of the task (ACT's staged reward), from ``contacts`` when given."""
-        raise NotImplementedError
 
     def _evaluate(self) -> tuple[float, bool]:
         """Reward = stage; success only at the top stage, as ACT."""
         stage = self.stage()
         return float(stage), stage == TOP_STAGE
-
-    def _robot_state(self) -> dict[str, Any]:
-        state: dict[str, Any] = {"time": float(self.data.time)}
-        for s in SIDES:
-            pos, quat = self.tcp_pose(s)
-            state[f"{s}_joints"] = self.joint_positions(s)
-            state[f"{s}_gripper"] = self.gripper_opening(s)
-            state[f"{s}_tcp_pos"], state[f"{s}_tcp_quat"] = pos, quat
-            state[f"{s}_base_pos"] = self.data.xpos[self.model.body(f"{s}/base_link").id].copy()
-        return state
 
 
 class AlohaInsertionEnv(AlohaEnv):
@@ -226,12 +274,13 @@ class AlohaInsertionEnv(AlohaEnv):
 
     def environment_state(self) -> np.ndarray:
         """Peg then socket pose: position (m) and quaternion (w x y z)."""
-        return np.concatenate([*self.body_pose("peg"), *self.body_pose("socket")]).astype(np.float32)
+        peg, socket = self.body_pose("peg"), self.body_pose("socket")
+        return np.concatenate([peg.pos, peg.quat, socket.pos, socket.quat]).astype(np.float32)
 
     def peg_tip_in_socket(self) -> np.ndarray:
         """Position (m) of the peg end nearer the socket centre, in the socket's frame."""
-        peg_pos, peg_quat = self.body_pose("peg")
-        socket_pos, socket_quat = self.body_pose("socket")
+        peg, socket = self.body_pose("peg"), self.body_pose("socket")
+        peg_pos, peg_quat, socket_pos, socket_quat = peg.pos, peg.quat, socket.pos, socket.quat
         peg_axis = np.empty(3)
         mujoco.mju_rotVecQuat(peg_axis, np.array([PEG_HALF_M[0], 0.0, 0.0]), peg_quat)
         inverse = np.empty(4)
@@ -247,43 +296,46 @@ class AlohaInsertionEnv(AlohaEnv):
         """Whether the peg's leading end lies inside the socket's cavity."""
         return bool(np.all(np.abs(self.peg_tip_in_socket()) <= SOCKET_CAVITY_HALF_M))
 
-    def _contacts(self) -> dict[str, bool]:
+    def contacts(self) -> InsertionContacts:
+        """The task's contacts now."""
         socket = self._socket_walls + self._pin
-        return {
-            "left_touch_socket": self.touching(self._pads["left"], socket),
-            "right_touch_peg": self.touching(self._pads["right"], self._peg),
-            "peg_touch_table": self.touching(self._peg, (self._table,)),
-            "socket_touch_table": self.touching(socket, (self._table,)),
-            "peg_touch_socket": self.touching(self._peg, self._socket_walls),
-            "peg_touch_pin": self.touching(self._peg, self._pin),
-        }
+        return InsertionContacts(
+            left_touch_socket=self.touching(self._pads["left"], socket),
+            right_touch_peg=self.touching(self._pads["right"], self._peg),
+            peg_touch_table=self.touching(self._peg, (self._table,)),
+            socket_touch_table=self.touching(socket, (self._table,)),
+            peg_touch_socket=self.touching(self._peg, self._socket_walls),
+            peg_touch_pin=self.touching(self._peg, self._pin),
+        )
 
-    def stage(self, contacts: dict[str, bool] | None = None) -> int:
+    def stage(self, contacts: InsertionContacts | None = None) -> int:
         """ACT's insertion stages. Stage 3 also counts a peg that entered the mouth without grazing a
         wall (ACT's wall contact is a proxy for that); stage 4 also needs the peg's tip inside."""
-        c = contacts if contacts is not None else self._contacts()
-        lifted = not c["peg_touch_table"] and not c["socket_touch_table"]
+        c = contacts if contacts is not None else self.contacts()
+        lifted = not c.peg_touch_table and not c.socket_touch_table
         stage = 0
-        if c["left_touch_socket"] and c["right_touch_peg"]:
+        if c.left_touch_socket and c.right_touch_peg:
             stage = 1
-        if c["left_touch_socket"] and c["right_touch_peg"] and lifted:
+        if c.left_touch_socket and c.right_touch_peg and lifted:
             stage = 2
-        if (c["peg_touch_socket"] or self.peg_inside_socket()) and lifted:
+        if (c.peg_touch_socket or self.peg_inside_socket()) and lifted:
             stage = 3
-        if c["peg_touch_pin"] and self.peg_inside_socket():
+        if c.peg_touch_pin and self.peg_inside_socket():
             stage = 4
         return stage
 
-    def task_state(self) -> dict[str, Any]:
+    def task_state(self) -> AlohaInsertionState:
         """Robot state, peg/socket poses, peg tip in the socket frame, contacts and stage."""
-        state = self._robot_state()
-        state["peg_pos"], state["peg_quat"] = self.body_pose("peg")
-        state["socket_pos"], state["socket_quat"] = self.body_pose("socket")
-        state["peg_tip_in_socket"] = self.peg_tip_in_socket()
-        contacts = self._contacts()  # read once, for the dict and the stage
-        state.update(contacts)
-        state["stage"] = self.stage(contacts)
-        return state
+        contacts = self.contacts()  # read once, for the state and the stage
+        return AlohaInsertionState(
+            time=float(self.data.time),
+            arms=self.arm_states(),
+            peg=self.body_pose("peg"),
+            socket=self.body_pose("socket"),
+            peg_tip_in_socket=self.peg_tip_in_socket(),
+            contacts=contacts,
+            stage=self.stage(contacts),
+        )
 
 
 class AlohaTransferCubeEnv(AlohaEnv):
@@ -300,39 +352,40 @@ class AlohaTransferCubeEnv(AlohaEnv):
 
     def environment_state(self) -> np.ndarray:
         """Cube pose: position (m) and quaternion (w x y z)."""
-        return np.concatenate(self.body_pose("box")).astype(np.float32)
+        box = self.body_pose("box")
+        return np.concatenate([box.pos, box.quat]).astype(np.float32)
 
-    def _contacts(self) -> dict[str, bool]:
+    def contacts(self) -> TransferContacts:
+        """The task's contacts now."""
         left_pads = [self.touching((p,), self._box) for p in self._pads["left"]]
-        return {
-            "right_touch_box": self.touching(self._pads["right"], self._box),
-            "left_touch_box": any(left_pads),
-            "left_grasp_box": all(left_pads),
-            "box_touch_table": self.touching(self._box, (self._table,)),
-        }
+        return TransferContacts(
+            right_touch_box=self.touching(self._pads["right"], self._box),
+            left_touch_box=any(left_pads),
+            left_grasp_box=all(left_pads),
+            box_touch_table=self.touching(self._box, (self._table,)),
+        )
 
-    def stage(self, contacts: dict[str, bool] | None = None) -> int:
+    def stage(self, contacts: TransferContacts | None = None) -> int:
         """ACT's transfer stages; stage 4 ("left holds it in the air") needs both left pads on the cube."""
-        c = contacts if contacts is not None else self._contacts()
+        c = contacts if contacts is not None else self.contacts()
         stage = 0
-        if c["right_touch_box"]:
+        if c.right_touch_box:
             stage = 1
-        if c["right_touch_box"] and not c["box_touch_table"]:
+        if c.right_touch_box and not c.box_touch_table:
             stage = 2
-        if c["left_touch_box"]:
+        if c.left_touch_box:
             stage = 3
-        if c["left_grasp_box"] and not c["box_touch_table"]:
+        if c.left_grasp_box and not c.box_touch_table:
             stage = 4
         return stage
 
-    def task_state(self) -> dict[str, Any]:
+    def task_state(self) -> AlohaTransferState:
         """Robot state, cube pose, contacts and stage."""
-        state = self._robot_state()
-        state["box_pos"], state["box_quat"] = self.body_pose("box")
-        contacts = self._contacts()  # read once, for the dict and the stage
-        state.update(contacts)
-        state["stage"] = self.stage(contacts)
-        return state
+        contacts = self.contacts()  # read once, for the state and the stage
+        return AlohaTransferState(
+            time=float(self.data.time), arms=self.arm_states(), box=self.body_pose("box"),
+            contacts=contacts, stage=self.stage(contacts),
+        )
 
 
 register_task(TaskSpec("insertion", "datagen/AlohaInsertion-v0", AlohaInsertionEnv, max_episode_steps=400,

@@ -2,12 +2,14 @@
 
 A task subclass names its scene and control rate and fills in a handful of hooks
 (`_make_action_space`, `_apply_action`, `_initialize_episode`, `agent_pos`,
-`environment_state`, `_evaluate`, `task_state`). Everything else — observation types,
-rendering only when pixels are asked for, exact state save/restore — lives here once.
+`environment_state`, `_evaluate`, `task_state`; abstract, so a task that forgets one fails
+at construction). Everything else — observation types, rendering only when pixels are asked
+for, exact state save/restore, pose and index look-ups — lives here once.
 """
 
 from __future__ import annotations
 
+import abc
 from typing import Any, Sequence
 
 import gymnasium as gym
@@ -18,6 +20,7 @@ from gymnasium import spaces
 import assets
 from envs.errors import TaskConfigError
 from envs.rendering import CameraRenderer, apply_image_quality
+from envs.state import Pose, TaskState
 
 OBS_TYPES = (
     "state",
@@ -31,7 +34,17 @@ MODES = ("fixed", "random")
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
-class MujocoTaskEnv(gym.Env):
+def qpos_indices(model: mujoco.MjModel, joint_names: Sequence[str]) -> np.ndarray:
+    """qpos addresses of single-DOF joints (or the first address of each joint), in the given order."""
+    return np.array([model.joint(n).qposadr[0] for n in joint_names], dtype=np.int64)
+
+
+def dof_indices(model: mujoco.MjModel, joint_names: Sequence[str]) -> np.ndarray:
+    """qvel / dof addresses of single-DOF joints, in the given order."""
+    return np.array([model.joint(n).dofadr[0] for n in joint_names], dtype=np.int64)
+
+
+class MujocoTaskEnv(gym.Env, abc.ABC):
     """A Gymnasium task over one compiled MuJoCo model (``self.model`` / ``self.data``)."""
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -92,32 +105,33 @@ class MujocoTaskEnv(gym.Env):
     def _setup_task(self) -> None:
         """Look up ids (joints, sites, bodies) once the model exists; before spaces are built."""
 
+    @abc.abstractmethod
     def _make_action_space(self) -> spaces.Space:
-        raise NotImplementedError
+        """The action space, once the ids are looked up."""
 
+    @abc.abstractmethod
     def _apply_action(self, action: Any) -> None:
         """Turn one action into actuator controls (``self.data.ctrl``)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def _initialize_episode(self, rng: np.random.Generator) -> None:
         """Place robot and objects for a new episode (``self.mode`` says fixed or random)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def agent_pos(self) -> np.ndarray:
         """Proprioception (float32)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def environment_state(self) -> np.ndarray:
         """Object and goal poses (float32)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def _evaluate(self) -> tuple[float, bool]:
         """(reward, success) of the current state."""
-        raise NotImplementedError
 
-    def task_state(self) -> dict[str, Any]:
-        """Privileged state for experts and checks (poses, contacts, targets)."""
-        raise NotImplementedError
+    @abc.abstractmethod
+    def task_state(self) -> TaskState:
+        """Privileged state for experts and checks (poses, contacts, targets), a frozen dataclass."""
 
     def _simulate(self) -> None:
         """Advance the physics by one control period; override to act between substeps."""
@@ -183,6 +197,26 @@ class MujocoTaskEnv(gym.Env):
         if self._renderer is None:
             self._renderer = CameraRenderer(self.model)
         return self._renderer
+
+    def qpos_indices(self, joint_names: Sequence[str]) -> np.ndarray:
+        """qpos addresses of the named joints (see :func:`qpos_indices`)."""
+        return qpos_indices(self.model, joint_names)
+
+    def dof_indices(self, joint_names: Sequence[str]) -> np.ndarray:
+        """dof addresses of the named single-DOF joints."""
+        return dof_indices(self.model, joint_names)
+
+    def site_pose(self, site: str) -> Pose:
+        """World pose of a site now (position and w x y z quaternion, copies)."""
+        i = self.model.site(site).id
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, self.data.site_xmat[i])
+        return Pose(self.data.site_xpos[i].copy(), quat)
+
+    def body_pose(self, body: str) -> Pose:
+        """World pose of a body now (position and w x y z quaternion, copies)."""
+        b = self.model.body(body).id
+        return Pose(self.data.xpos[b].copy(), self.data.xquat[b].copy())
 
     def touching(self, geoms_a: Sequence[int], geoms_b: Sequence[int]) -> bool:
         """Whether any geom of ``geoms_a`` touches any geom of ``geoms_b`` now (either order)."""

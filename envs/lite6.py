@@ -25,6 +25,7 @@ fingers), both 240x320 by default, plus ``front`` (gym_xarmlite6's frontal view)
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -35,6 +36,7 @@ from gymnasium import spaces
 import assets
 from envs.base import MujocoTaskEnv
 from envs.registry import TaskSpec, register_task
+from envs.state import ArmState, Pose, TaskState
 
 SCENE_XML = "lite6/lite6.xml"
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 7))
@@ -81,10 +83,19 @@ def robot_model() -> mujoco.MjModel:
     return spec.compile()
 
 
-def yaw_of_quat(quat_wxyz: np.ndarray) -> float:
-    """Heading (rad) of a body's x axis projected on the table."""
-    w, x, y, z = quat_wxyz
-    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+@dataclass(frozen=True, eq=False)
+class Lite6State(TaskState):
+    """The arm (``gripper`` = valve command -1 open, 0 off, +1 close), fingers, cube, contacts, stage 0..5."""
+
+    arm: ArmState
+    finger_q: np.ndarray  # finger joint positions (m), left then right
+    flange_pos: np.ndarray
+    cube: Pose
+    left_pad_contact: bool
+    right_pad_contact: bool
+    cube_on_table: bool
+    cube_height: float  # cube centre above the table top (m); the table top is z = 0
+    stage: float
 
 
 class Lite6Env(MujocoTaskEnv):
@@ -100,15 +111,13 @@ class Lite6Env(MujocoTaskEnv):
 
     def _setup_task(self) -> None:
         m = self.model
-        self._arm_qpos = np.array([m.joint(n).qposadr[0] for n in ARM_JOINTS])
-        self._arm_dof = np.array([m.joint(n).dofadr[0] for n in ARM_JOINTS])
-        self._finger_qpos = np.array([m.joint(n).qposadr[0] for n in FINGER_JOINTS])
+        self._arm_qpos = self.qpos_indices(ARM_JOINTS)
+        self._arm_dof = self.dof_indices(ARM_JOINTS)
+        self._finger_qpos = self.qpos_indices(FINGER_JOINTS)
         self._cube_qpos = m.joint("cube").qposadr[0]
-        self._cube_body = m.body("cube").id
         self._cube_geom = m.geom("cube").id
         self._table_geom = m.geom("table").id
         self._pads = (m.geom("left_pad").id, m.geom("right_pad").id)
-        self._tcp_site = m.site("tcp").id
         self._flange_site = m.site("attachment_site").id
         self._gripper_actuator = m.actuator("gripper").id
         self._arm_actuators = np.array([m.actuator(n).id for n in ARM_JOINTS])
@@ -165,47 +174,44 @@ class Lite6Env(MujocoTaskEnv):
         high = np.concatenate([self.joint_ranges[:, 1] + margin, np.ones(3)])
         return low.astype(np.float32), high.astype(np.float32)
 
-    def task_state(self) -> dict[str, Any]:
-        """TCP and cube poses, finger positions, pad/table contacts, lift height, stage."""
-        tcp_quat = np.empty(4)
-        mujoco.mju_mat2Quat(tcp_quat, self.data.site_xmat[self._tcp_site])
-        cube_pos = self.data.xpos[self._cube_body].copy()
-        cube_quat = self.data.xquat[self._cube_body].copy()
+    def task_state(self) -> Lite6State:
+        """Arm and TCP, finger positions, cube pose, pad/table contacts, lift height, stage."""
+        tcp, cube = self.site_pose("tcp"), self.body_pose("cube")
         left, right = (self.touching((pad,), (self._cube_geom,)) for pad in self._pads)
-        cube_on_table = self.touching((self._cube_geom,), (self._table_geom,))
-        state = {
-            "q": self.joint_positions(),
-            "finger_q": self.data.qpos[self._finger_qpos].copy(),
-            "gripper_state": self.gripper_state(),
-            "tcp_pos": self.data.site_xpos[self._tcp_site].copy(),
-            "tcp_quat": tcp_quat,
-            "flange_pos": self.data.site_xpos[self._flange_site].copy(),
-            "cube_pos": cube_pos,
-            "cube_quat": cube_quat,
-            "cube_yaw": yaw_of_quat(cube_quat),
-            "left_pad_contact": left,
-            "right_pad_contact": right,
-            "cube_on_table": cube_on_table,
-            "cube_height": float(cube_pos[2]),  # table top is z = 0
-        }
-        state["stage"] = self._stage(state)
-        return state
+        on_table = self.touching((self._cube_geom,), (self._table_geom,))
+        arm = ArmState(
+            joints=self.joint_positions(),
+            gripper=float(self.data.ctrl[self._gripper_actuator]),
+            tcp=tcp,
+            base_pos=self.body_pose("link_base").pos,
+        )
+        return Lite6State(
+            arm=arm,
+            finger_q=self.data.qpos[self._finger_qpos].copy(),
+            flange_pos=self.data.site_xpos[self._flange_site].copy(),
+            cube=cube,
+            left_pad_contact=left,
+            right_pad_contact=right,
+            cube_on_table=on_table,
+            cube_height=float(cube.pos[2]),
+            stage=self._stage(left, right, on_table, tcp.pos, cube.pos),
+        )
 
     @staticmethod
-    def _stage(state: dict[str, Any]) -> float:
-        left, right = state["left_pad_contact"], state["right_pad_contact"]
-        lifted = not state["cube_on_table"] and state["cube_height"] > CUBE_HALF_M + LIFTED_M
+    def _stage(left: bool, right: bool, on_table: bool, tcp_pos: np.ndarray, cube_pos: np.ndarray) -> float:
+        height = float(cube_pos[2])
+        lifted = not on_table and height > CUBE_HALF_M + LIFTED_M
         if left and right:
-            if lifted and state["cube_height"] > LIFT_HEIGHT_M:
+            if lifted and height > LIFT_HEIGHT_M:
                 return 5.0
             return 4.0 if lifted else 3.0
         if left or right:
             return 2.0
-        distance = float(np.linalg.norm(state["tcp_pos"] - state["cube_pos"]))
+        distance = float(np.linalg.norm(tcp_pos - cube_pos))
         return float(1.0 - np.tanh(distance / REACH_SCALE_M))
 
     def _evaluate(self) -> tuple[float, bool]:
-        stage = self.task_state()["stage"]
+        stage = self.task_state().stage
         return stage, stage >= self.success_stage
 
 

@@ -8,6 +8,7 @@ never rebased on the measured position, so drift cannot accumulate. ``action_to_
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,7 @@ from gymnasium import spaces
 
 from envs.base import MujocoTaskEnv
 from envs.registry import TaskSpec, register_task
+from envs.state import TaskState
 
 STEP_M = 0.0015  # one lattice step per axis per action
 N_CLASSES = 27
@@ -46,6 +48,20 @@ def moves_to_action(moves: np.ndarray) -> np.ndarray:
     return np.asarray(moves, dtype=np.int64) + 1
 
 
+@dataclass(frozen=True, eq=False)
+class PegStageState(TaskState):
+    """Peg tip and hole (top surface centre) positions, stage and target (m), tip errors, contact."""
+
+    tip_pos: np.ndarray
+    hole_pos: np.ndarray
+    stage_pos: np.ndarray  # measured stage x, y, z
+    target_steps: np.ndarray  # commanded target on the lattice (steps)
+    target_pos: np.ndarray  # the same target in m
+    lateral_error: float  # horizontal tip-hole distance (m)
+    depth: float  # tip below the hole's top surface (m)
+    contact: bool  # peg touching the hole plate
+
+
 class PegStageEnv(MujocoTaskEnv):
     """Insert a 10 mm peg into a 12.5 mm hole by discrete Cartesian moves."""
 
@@ -55,7 +71,7 @@ class PegStageEnv(MujocoTaskEnv):
     default_image_size = (480, 640)
 
     def _setup_task(self) -> None:
-        self._joint_qpos = np.array([self.model.joint(n).qposadr[0] for n in ("x", "y", "z")])
+        self._joint_qpos = self.qpos_indices(("x", "y", "z"))
         self._lattice_target = np.zeros(3, dtype=np.int64)  # stage target in lattice steps
         self._tip_site = self.model.site("peg_tip").id
         self._hole_site = self.model.site("hole_top").id
@@ -109,30 +125,30 @@ class PegStageEnv(MujocoTaskEnv):
         ranges = self.model.jnt_range[[self.model.joint(n).id for n in ("x", "y", "z")]]
         return ranges[:, 0].astype(np.float32), ranges[:, 1].astype(np.float32)
 
-    def task_state(self) -> dict[str, Any]:
+    def task_state(self) -> PegStageState:
         """Tip and hole positions, lattice target, lateral error, depth, contact."""
         tip = self.data.site_xpos[self._tip_site].copy()
         hole = self.data.site_xpos[self._hole_site].copy()
-        return {
-            "tip_pos": tip,
-            "hole_pos": hole,
-            "stage_pos": self.data.qpos[self._joint_qpos].copy(),
-            "target_steps": self._lattice_target.copy(),
-            "target_pos": self._lattice_target * STEP_M,
-            "lateral_error": float(np.linalg.norm(tip[:2] - hole[:2])),
-            "depth": float(hole[2] - tip[2]),
-            "contact": self.touching((self._peg_geom,), self._hole_geoms),
-        }
+        return PegStageState(
+            tip_pos=tip,
+            hole_pos=hole,
+            stage_pos=self.data.qpos[self._joint_qpos].copy(),
+            target_steps=self._lattice_target.copy(),
+            target_pos=self._lattice_target * STEP_M,
+            lateral_error=float(np.linalg.norm(tip[:2] - hole[:2])),
+            depth=float(hole[2] - tip[2]),
+            contact=self.touching((self._peg_geom,), self._hole_geoms),
+        )
 
     def _evaluate(self) -> tuple[float, bool]:
         """Stages: 1 aligned above the hole, 2 partly in, 3 inserted to depth (success)."""
         state = self.task_state()
-        aligned = state["lateral_error"] < LATERAL_TOLERANCE_M
+        aligned = state.lateral_error < LATERAL_TOLERANCE_M
         if not aligned:
             return 0.0, False
-        if state["depth"] >= SUCCESS_DEPTH_M:
+        if state.depth >= SUCCESS_DEPTH_M:
             return 3.0, True
-        if state["depth"] > 0.0:
+        if state.depth > 0.0:
             return 2.0, False
         return 1.0, False
 

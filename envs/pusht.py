@@ -34,69 +34,27 @@ its numbers mean another pose; convert them with :func:`from_gym_pusht_state`.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
 import numpy as np
-import shapely
 from gymnasium import spaces
-from shapely.geometry import Polygon
 
 from envs.base import MujocoTaskEnv
+from envs.pusht_geometry import T_COG_PX, body_to_world, coverage, keypoints, rotation, t_polygon
 from envs.registry import TaskSpec, register_task
+from envs.state import TaskState
 
 PX_TO_M = 1e-3  # 1 gym-pusht pixel = 1 mm of simulation
 WORKSPACE_PX = 512.0  # action and observation range [0, 512]
 AGENT_RADIUS_PX = 15.0
-#: Rectangles of the T in its body frame, (x_min, y_min, x_max, y_max) px.
-BAR_PX = (-60.0, 0.0, 60.0, 30.0)
-STEM_PX = (-15.0, 30.0, 15.0, 120.0)
-T_AREA_PX2 = 120.0 * 30.0 + 30.0 * 90.0  # 6300
-#: pymunk centre of gravity: mean of the two rectangle centroids (not area weighted).
-T_COG_PX = np.array([0.0, 45.0])
-T_MASS = 1.0
-T_MOMENT_PX2 = 3000.0  # gym-pusht's moment about the CoG (mass * px^2)
-#: The 8 keypoints of ``environment_state``, body frame, gym-pusht's vertex order.
-T_KEYPOINTS_PX = np.array(
-    [[-60, 30], [60, 30], [60, 0], [-60, 0], [-15, 30], [-15, 120], [15, 120], [15, 30]], dtype=np.float64
-)
-#: The T's outline, body frame, one loop (for the polygon and for planners).
-T_OUTLINE_PX = np.array(
-    [[-60, 0], [60, 0], [60, 30], [15, 30], [15, 120], [-15, 120], [-15, 30], [-60, 30]], dtype=np.float64
-)
 GOAL_POSE = np.array([256.0, 256.0, np.pi / 4])  # body origin x, y (px), angle (rad)
 SUCCESS_COVERAGE = 0.95
 AGENT_RESET_PX = (50, 450)  # randint range per axis
 BLOCK_RESET_PX = (100, 400)
 FIXED_BLOCK_POSE = np.array([256.0, 300.0, 0.0])  # gym-pusht's pose before its reset moves it
 PD_KP, PD_KV = 100.0, 20.0  # documentation of the scene's servo (per unit mass)
-
-
-def rotation(angle: float) -> np.ndarray:
-    """2x2 rotation matrix (positive angle turns +x towards +y, gym-pusht's sense)."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s], [s, c]])
-
-
-def body_to_world(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Body-frame points (N, 2) px of a T at ``pose`` (x, y, angle) -> world px."""
-    return np.asarray(points) @ rotation(pose[2]).T + np.asarray(pose[:2])
-
-
-def t_polygon(pose: np.ndarray) -> Polygon:
-    """The T at ``pose`` (body origin x, y px, angle rad) as one shapely polygon."""
-    return Polygon(body_to_world(pose, T_OUTLINE_PX))
-
-
-def keypoints(pose: np.ndarray) -> np.ndarray:
-    """The (8, 2) gym-pusht keypoints of a T at ``pose``."""
-    return body_to_world(pose, T_KEYPOINTS_PX)
-
-
-def coverage(pose: np.ndarray, goal_pose: np.ndarray = GOAL_POSE) -> float:
-    """Fraction of the goal T covered by the T at ``pose``."""
-    goal = t_polygon(goal_pose)
-    return float(shapely.intersection(t_polygon(pose), goal).area / goal.area)
 
 
 def from_gym_pusht_state(state: np.ndarray) -> np.ndarray:
@@ -110,6 +68,19 @@ def from_gym_pusht_state(state: np.ndarray) -> np.ndarray:
     return np.array([state[0], state[1], origin[0], origin[1], state[4]])
 
 
+@dataclass(frozen=True, eq=False)
+class PushTState(TaskState):
+    """Pusher position, velocity (px/s) and target, block pose and CoG, goal pose, coverage (px, rad)."""
+
+    agent_pos: np.ndarray
+    agent_vel: np.ndarray
+    agent_target: np.ndarray
+    block_pose: np.ndarray  # body origin x, y (px), angle (rad, not wrapped)
+    block_cog: np.ndarray
+    goal_pose: np.ndarray
+    coverage: float
+
+
 class PushTEnv(MujocoTaskEnv):
     """gym-pusht's PushT on MuJoCo: push the T onto the goal T (coverage > 95 %)."""
 
@@ -120,11 +91,9 @@ class PushTEnv(MujocoTaskEnv):
 
     # ------------------------------------------------------------ setup
     def _setup_task(self) -> None:
-        joint = self.model.joint
-        self._block_qpos = np.array([joint(n).qposadr[0] for n in ("block_x", "block_y", "block_theta")])
-        self._block_dof = np.array([joint(n).dofadr[0] for n in ("block_x", "block_y", "block_theta")])
-        self._agent_qpos = np.array([joint(n).qposadr[0] for n in ("agent_x", "agent_y")])
-        self._agent_dof = np.array([joint(n).dofadr[0] for n in ("agent_x", "agent_y")])
+        block, agent = ("block_x", "block_y", "block_theta"), ("agent_x", "agent_y")
+        self._block_qpos, self._block_dof = self.qpos_indices(block), self.dof_indices(block)
+        self._agent_qpos, self._agent_dof = self.qpos_indices(agent), self.dof_indices(agent)
         self._goal_polygon = t_polygon(GOAL_POSE)
         self._reset_to_state: np.ndarray | None = None
         self._coverage = 0.0
@@ -221,8 +190,7 @@ class PushTEnv(MujocoTaskEnv):
 
     def coverage(self) -> float:
         """Fraction of the goal T covered by the block now."""
-        block = t_polygon(self.block_pose())
-        return float(shapely.intersection(block, self._goal_polygon).area / self._goal_polygon.area)
+        return coverage(self.block_pose(), self._goal_polygon)
 
     def _evaluate(self) -> tuple[float, bool]:
         self._coverage = self.coverage()
@@ -239,18 +207,18 @@ class PushTEnv(MujocoTaskEnv):
         info["goal_pose"] = GOAL_POSE.copy()
         return info
 
-    def task_state(self) -> dict[str, Any]:
+    def task_state(self) -> PushTState:
         """Pusher position/velocity/target, block pose and CoG, goal pose, coverage (px, rad, s)."""
         pose = self.block_pose()
-        return {
-            "agent_pos": self._agent_xy().copy(),
-            "agent_vel": self.data.qvel[self._agent_dof] / PX_TO_M,
-            "agent_target": self.data.ctrl[:2] / PX_TO_M,
-            "block_pose": pose,
-            "block_cog": body_to_world(pose, T_COG_PX[None])[0],
-            "goal_pose": GOAL_POSE.copy(),
-            "coverage": self.coverage(),
-        }
+        return PushTState(
+            agent_pos=self._agent_xy().copy(),
+            agent_vel=self.data.qvel[self._agent_dof] / PX_TO_M,
+            agent_target=self.data.ctrl[:2] / PX_TO_M,
+            block_pose=pose,
+            block_cog=body_to_world(pose, T_COG_PX[None])[0],
+            goal_pose=GOAL_POSE.copy(),
+            coverage=self.coverage(),
+        )
 
 
 register_task(TaskSpec("pusht", "datagen/PushT-v0", PushTEnv, max_episode_steps=300,

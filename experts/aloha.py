@@ -1,17 +1,17 @@
 """Bimanual ALOHA experts (insertion, transfer-cube): key poses + min-jerk screw paths + mink IK.
 
-Each arm runs a script of phases (approach, grasp, lift, meet/align, insert or hand over). A
-phase moves the tool centre point from where the previous phase left it to a key pose that is
-recomputed on every tick from ``task_state()`` (object poses, and the object's measured pose in
-the gripper once it is held), so a slipped or nudged object is followed. One IK solve per tick
-turns both TCP targets into 12 joint targets; the expert acts only through the env's action
-(joint targets + gripper opening).
+Each arm runs a script of phases (:mod:`experts.script`: approach, grasp, lift, meet/align,
+insert or hand over). A phase moves the tool centre point from where the previous phase left it
+to a key pose that is recomputed on every tick from ``task_state()`` (object poses, and the
+object's measured pose in the gripper once it is held), so a slipped or nudged object is
+followed. One IK solve per tick turns both TCP targets into 12 joint targets; the expert acts
+only through the env's action (joint targets + gripper opening).
 """
 
 from __future__ import annotations
 
+import abc
 import functools
-from dataclasses import dataclass
 from typing import Any, Callable
 
 import gymnasium as gym
@@ -25,10 +25,17 @@ from envs.aloha import (
     SCENE_XML,
     SIDES,
     START_ARM_POSE,
+    AlohaInsertionState,
+    AlohaState,
+    AlohaTransferState,
     build_spec,
 )
-from experts.ik import FrameSpec, IKSolver, joint_qpos_indices
-from experts.paths import interpolate_pose, lerp, pose, progress
+from envs.base import qpos_indices
+from envs.state import ArmState, Pose
+from experts.arm import ArmExpert
+from experts.ik import FrameSpec, IKSolver
+from experts.paths import pose_of
+from experts.script import Phase, Script
 
 # Tool axis 75 deg below the horizontal when picking: steeper than ACT's 60 deg so the wrist angle
 # stays clear of the wrist singularity (forearm roll parallel to wrist rotate) at the grasp.
@@ -87,11 +94,6 @@ def grasp_height(rotation: SO3, centre_z: float) -> float:
     return max(centre_z, PAD_CLEARANCE_M - lowest)
 
 
-def se3(position: np.ndarray, quat: np.ndarray) -> SE3:
-    """SE3 from a position and a w x y z quaternion."""
-    return pose(position, quat)
-
-
 def shifted(target: SE3, offset: np.ndarray) -> SE3:
     """``target`` translated by a world-frame offset."""
     return SE3.from_rotation_and_translation(target.rotation(), target.translation() + offset)
@@ -107,8 +109,8 @@ def ik_model() -> mujoco.MjModel:
     return spec.compile()
 
 
-def make_bimanual_ik() -> IKSolver:
-    """IK over both arms: one frame task per TCP, posture, joint/velocity limits, collision limits."""
+def make_bimanual_ik(control_dt: float) -> IKSolver:
+    """IK over both arms for one ``control_dt`` tick: TCP frame tasks, posture, joint/velocity/collision limits."""
     model = ik_model()
     arm_geoms = {s: [f"{s}/palm", f"{s}/wrist", f"{s}/lower_forearm", f"{s}/upper_forearm"] for s in SIDES}
     hands = {s: [f"{s}/palm", f"{s}/wrist", f"{s}/lower_forearm"] for s in SIDES}
@@ -121,121 +123,74 @@ def make_bimanual_ik() -> IKSolver:
         collision_pairs=[(arm_geoms["left"], arm_geoms["right"]), (hands["left"] + hands["right"], ["table"])],
         collision_min_distance=0.01,
         collision_detection_distance=0.05,
-        dt=0.02 / IK_ITERATIONS,
+        dt=control_dt / IK_ITERATIONS,
         iterations=IK_ITERATIONS,
     )
     q = solver.q
     for s in SIDES:
-        q[joint_qpos_indices(model, [f"{s}/{j}" for j in ARM_JOINTS])] = START_ARM_POSE
+        q[qpos_indices(model, [f"{s}/{j}" for j in ARM_JOINTS])] = START_ARM_POSE
     solver.sync(q)
     solver.set_posture(q)
     return solver
 
 
-@dataclass
-class Phase:
-    """One move of one arm: duration (s), key pose from the task state, gripper opening at its end.
+def phase(
+    name: str, duration: float, target: Callable[[Any], SE3], gripper: float,
+    until: Callable[[Any], bool] | None = None,
+) -> Phase:
+    """An ALOHA phase: the gripper moves within ``GRIPPER_MOVE_S`` (or the phase, if shorter).
 
     ``until`` gates the hand-off: the phase lasts at least ``duration`` and ends once it holds
     (e.g. the other hand is ready).
     """
-
-    name: str
-    duration: float
-    target: Callable[[dict[str, Any]], SE3]
-    gripper: float
-    until: Callable[[dict[str, Any]], bool] | None = None
+    return Phase(name, duration, target, gripper, until=until, gripper_s=min(GRIPPER_MOVE_S, duration))
 
 
-@dataclass
-class ArmScript:
-    """Runs an arm's phases in order; each moves from the last commanded pose to its live key pose."""
-
-    phases: list[Phase]
-    pose: SE3
-    gripper: float = 0.0
-    index: int = -1
-    t0: float = 0.0
-    start_pose: SE3 | None = None
-    start_gripper: float = 0.0
-
-    @property
-    def phase(self) -> str:
-        """Name of the active phase."""
-        return self.phases[max(self.index, 0)].name
-
-    def goto(self, name: str, t: float) -> None:
-        """Jump to phase ``name`` starting at time ``t`` (used for retries)."""
-        self.index = next(i for i, p in enumerate(self.phases) if p.name == name)
-        self.t0, self.start_pose, self.start_gripper = t, self.pose, self.gripper
-
-    def command(self, t: float, state: dict[str, Any]) -> tuple[SE3, float]:
-        """TCP target and gripper opening at time ``t``."""
-        if self.index < 0:
-            self.goto(self.phases[0].name, t)
-        while self.index < len(self.phases) - 1 and self._phase_over(t, state):
-            self.goto(self.phases[self.index + 1].name, max(t, self.t0 + self.phases[self.index].duration))
-        phase = self.phases[self.index]
-        self.pose = interpolate_pose(self.start_pose, phase.target(state), progress(t, self.t0, phase.duration))
-        s_grip = progress(t, self.t0, min(GRIPPER_MOVE_S, phase.duration))
-        self.gripper = float(lerp(self.start_gripper, phase.gripper, s_grip))
-        return self.pose, self.gripper
-
-    def _phase_over(self, t: float, state: dict[str, Any]) -> bool:
-        phase = self.phases[self.index]
-        timed_out = t >= self.t0 + phase.duration - 1e-9
-        return timed_out and (phase.until is None or phase.until(state))
-
-    def elapsed(self, t: float) -> float:
-        """Seconds since the active phase began."""
-        return t - self.t0
+def arm_script(phases: list[Phase], start: SE3) -> Script:
+    """One arm's script: each phase starts from the last commanded pose, at nominal times (1 ns slack)."""
+    return Script(phases, start, handoff="command", time_tolerance=1e-9)
 
 
-class AlohaExpert:
+class AlohaExpert(ArmExpert):
     """Shared bimanual machinery: IK, timing, action assembly. Subclasses write the arm scripts."""
 
+    frames = {s: f"{s}/tcp" for s in SIDES}
+    arm_joints = {s: tuple(f"{s}/{j}" for j in ARM_JOINTS) for s in SIDES}
+
     def __init__(self) -> None:
-        self.ik = make_bimanual_ik()
-        self._arm_q = {s: joint_qpos_indices(self.ik.model, [f"{s}/{j}" for j in ARM_JOINTS]) for s in SIDES}
-        self._env: gym.Env | None = None
-        self.scripts: dict[str, ArmScript] = {}
+        super().__init__()
         self._grasp_rotation: dict[str, SO3] = {}
+
+    def _make_ik(self, control_dt: float) -> IKSolver:
+        return make_bimanual_ik(control_dt)
+
+    def _arms(self, state: AlohaState) -> dict[str, ArmState]:
+        return state.arms
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
         """Bind to ``env``; the expert is deterministic, so ``seed`` is unused."""
-        self._env = env
-        state = env.unwrapped.task_state()
-        q = self.ik.q
-        for s in SIDES:
-            q[self._arm_q[s]] = state[f"{s}_joints"]
-        self.ik.sync(q)
+        state = self._bind(env)
+        self._sync_ik(state)
         self._grasp_rotation = {}
-        start = {s: se3(state[f"{s}_tcp_pos"], state[f"{s}_tcp_quat"]) for s in SIDES}
+        start = {s: pose_of(state.arms[s].tcp) for s in SIDES}
         self.scripts = self._make_scripts(start)
 
-    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
-        raise NotImplementedError
-
-    def _supervise(self, t: float, state: dict[str, Any]) -> None:
-        """Retry logic between ticks (e.g. re-grasp a dropped object)."""
+    @abc.abstractmethod
+    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, Script]:
+        """One script per arm (left first), starting at the measured TCP poses ``start``."""
 
     def act(self, obs: Any) -> np.ndarray:
         """Joint targets and gripper openings (``Box(14)``) for the current state."""
         state = self._env.unwrapped.task_state()
-        t = state["time"]
-        self._supervise(t, state)
-        targets, grippers = {}, {}
-        for s in SIDES:
-            targets[f"{s}/tcp"], grippers[s] = self.scripts[s].command(t, state)
-        # Warm-started from the previous target (not the measured joints): smooth, lag-free targets.
-        q = self.ik.solve(targets)
-        action = np.concatenate([np.r_[q[self._arm_q[s]], grippers[s]] for s in SIDES])
+        q, grippers = self._tick(state.time, state)
+        action = np.concatenate([np.r_[self._arm_q_of(q, s), grippers[s]] for s in SIDES])
         space = self._env.action_space
         return np.clip(action, space.low, space.high).astype(np.float32)
 
     # ------------------------------------------------------------ key-pose helpers
+    @staticmethod
     def _pick_pose(
-        self, state: dict[str, Any], side: str, obj: str, offset: np.ndarray, faces: int, along_reach: bool = False
+        state: AlohaState, side: str, obj: Pose, offset: np.ndarray, faces: int, along_reach: bool = False
     ) -> SE3:
         """Grasp pose on an object: TCP at ``pos + R offset``, pads above the table, tool across a face pair.
 
@@ -243,10 +198,10 @@ class AlohaExpert:
         arm's plane): used for the long approach, which crosses the wrist singularity (forearm roll
         parallel to wrist rotate), where any relative yaw makes the two rolls spin against each other.
         """
-        pos, quat = state[f"{obj}_pos"], state[f"{obj}_quat"]
+        pos, quat = obj.pos, obj.quat
         point = pos + SO3(np.asarray(quat)).normalize().as_matrix() @ offset
         if along_reach:
-            reach = point - state[f"{side}_base_pos"]
+            reach = point - state.arms[side].base_pos
             heading = np.array([reach[0], reach[1], 0.0]) / np.linalg.norm(reach[:2])
         else:
             heading = face_heading(side, quat, faces)
@@ -255,139 +210,139 @@ class AlohaExpert:
         return SE3.from_rotation_and_translation(rotation, point)
 
     @staticmethod
-    def _held_tcp(state: dict[str, Any], side: str, obj: str, object_goal: SE3) -> SE3:
+    def _held_tcp(state: AlohaState, side: str, obj: Pose, object_goal: SE3) -> SE3:
         """TCP pose that puts a held object at ``object_goal``, using its measured pose in the hand."""
-        tcp = se3(state[f"{side}_tcp_pos"], state[f"{side}_tcp_quat"])
-        held = se3(state[f"{obj}_pos"], state[f"{obj}_quat"])
+        tcp = pose_of(state.arms[side].tcp)
+        held = pose_of(obj)
         return object_goal @ (held.inverse() @ tcp)
 
 
 class AlohaTransferCubeExpert(AlohaExpert):
     """Right hand picks the cube and lifts it to the meet point; the left hand takes it from -x."""
 
-    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
-        def grasp(state: dict[str, Any]) -> SE3:
-            return self._pick_pose(state, "right", "box", np.zeros(3), faces=4)
+    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, Script]:
+        def grasp(state: AlohaTransferState) -> SE3:
+            return self._pick_pose(state, "right", state.box, np.zeros(3), faces=4)
 
-        def above(state: dict[str, Any]) -> SE3:
-            pose_ = self._pick_pose(state, "right", "box", np.zeros(3), faces=4, along_reach=True)
+        def above(state: AlohaTransferState) -> SE3:
+            pose_ = self._pick_pose(state, "right", state.box, np.zeros(3), faces=4, along_reach=True)
             return shifted(pose_, np.array([0, 0, PRE_GRASP_HEIGHT_M]))
 
-        def lift(state: dict[str, Any]) -> SE3:
+        def lift(state: AlohaTransferState) -> SE3:
             # Cube to the meet point, hand in the orientation it grasped with (cube may sit lower if it slipped).
-            offset = state["right_tcp_pos"] - state["box_pos"]
+            offset = state.arms["right"].tcp.pos - state.box.pos
             return SE3.from_rotation_and_translation(self._grasp_rotation["right"], TRANSFER_MEET + offset)
 
         handover_rotation = rotation_from_axes(np.array([1.0, 0, 0]), np.array([0, 0, 1.0]))
 
-        def standoff(state: dict[str, Any]) -> SE3:
+        def standoff(state: AlohaTransferState) -> SE3:
             point = TRANSFER_MEET + np.array([-HANDOVER_TCP_BACK_M - HANDOVER_STANDOFF_M, 0.0, 0.0])
             return SE3.from_rotation_and_translation(handover_rotation, point)
 
-        def handover(state: dict[str, Any]) -> SE3:
-            point = state["box_pos"] + np.array([-HANDOVER_TCP_BACK_M, 0.0, 0.0])
+        def handover(state: AlohaTransferState) -> SE3:
+            point = state.box.pos + np.array([-HANDOVER_TCP_BACK_M, 0.0, 0.0])
             return SE3.from_rotation_and_translation(handover_rotation, point)
 
-        def cube_presented(state: dict[str, Any]) -> bool:
-            right = self.scripts["right"]
-            return right.phase == "hold" and state["right_touch_box"] and not state["box_touch_table"]
+        def cube_presented(state: AlohaTransferState) -> bool:
+            c = state.contacts
+            return self.scripts["right"].phase == "hold" and c.right_touch_box and not c.box_touch_table
 
         right = [
-            Phase("approach", 1.4, above, 1.0),
-            Phase("descend", 0.8, grasp, 1.0),
-            Phase("close", 0.5, grasp, 0.0),
-            Phase("lift", 1.4, lift, 0.0),
-            Phase("hold", 10.0, lift, 0.0),
+            phase("approach", 1.4, above, 1.0),
+            phase("descend", 0.8, grasp, 1.0),
+            phase("close", 0.5, grasp, 0.0),
+            phase("lift", 1.4, lift, 0.0),
+            phase("hold", 10.0, lift, 0.0),
         ]
         left = [
-            Phase("wait", 1.0, lambda s: start["left"], 0.0),
-            Phase("prepare", 3.1, standoff, 1.0, until=cube_presented),
-            Phase("approach", 0.9, handover, 1.0),
-            Phase("close", 0.6, handover, 0.0),
-            Phase("hold", 10.0, handover, 0.0),
+            phase("wait", 1.0, lambda s: start["left"], 0.0),
+            phase("prepare", 3.1, standoff, 1.0, until=cube_presented),
+            phase("approach", 0.9, handover, 1.0),
+            phase("close", 0.6, handover, 0.0),
+            phase("hold", 10.0, handover, 0.0),
         ]
-        return {"left": ArmScript(left, start["left"]), "right": ArmScript(right, start["right"])}
+        return {"left": arm_script(left, start["left"]), "right": arm_script(right, start["right"])}
 
-    def _supervise(self, t: float, state: dict[str, Any]) -> None:
+    def _supervise(self, t: float, state: AlohaTransferState) -> None:
         """Re-grasp a cube the right hand dropped or missed; back the left hand off after a missed take."""
-        right, left = self.scripts["right"], self.scripts["left"]
+        right, left, c = self.scripts["right"], self.scripts["left"], state.contacts
         if right.phase == "close":
             self._grasp_rotation["right"] = right.pose.rotation()
         # Lost = back on the table with no hand on it (a contact flicker in the air is not a loss).
-        lost = state["box_touch_table"] and not state["right_touch_box"] and not state["left_touch_box"]
+        lost = c.box_touch_table and not c.right_touch_box and not c.left_touch_box
         if right.phase in ("lift", "hold") and right.elapsed(t) > RETRY_GRACE_S and lost:
-            right.goto("approach", t)
+            right.goto("approach", t, state)
             if left.phase not in ("wait", "prepare"):
-                left.goto("prepare", t)
-        elif left.phase == "hold" and left.elapsed(t) > RETRY_GRACE_S and not state["left_grasp_box"]:
-            left.goto("prepare", t)
+                left.goto("prepare", t, state)
+        elif left.phase == "hold" and left.elapsed(t) > RETRY_GRACE_S and not c.left_grasp_box:
+            left.goto("prepare", t, state)
 
 
 class AlohaInsertionExpert(AlohaExpert):
     """Right hand picks the peg, left the socket; meet, align the peg with the socket axis, insert."""
 
-    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, ArmScript]:
+    def _make_scripts(self, start: dict[str, SE3]) -> dict[str, Script]:
         peg_offset = np.array([PEG_GRASP_OFFSET_M, 0, 0])
         socket_offset = np.array([SOCKET_GRASP_OFFSET_M, 0, 0])
         up = np.array([0, 0, PRE_GRASP_HEIGHT_M])
 
-        def peg_grasp(state: dict[str, Any]) -> SE3:
-            return self._pick_pose(state, "right", "peg", peg_offset, 2)
+        def peg_grasp(state: AlohaInsertionState) -> SE3:
+            return self._pick_pose(state, "right", state.peg, peg_offset, 2)
 
-        def socket_grasp(state: dict[str, Any]) -> SE3:
-            return self._pick_pose(state, "left", "socket", socket_offset, 2)
+        def socket_grasp(state: AlohaInsertionState) -> SE3:
+            return self._pick_pose(state, "left", state.socket, socket_offset, 2)
 
-        def above(side: str, obj: str, offset: np.ndarray) -> Callable[[dict[str, Any]], SE3]:
-            return lambda state: shifted(self._pick_pose(state, side, obj, offset, 2, along_reach=True), up)
+        def above(side: str, obj: str, offset: np.ndarray) -> Callable[[AlohaInsertionState], SE3]:
+            return lambda state: shifted(
+                self._pick_pose(state, side, getattr(state, obj), offset, 2, along_reach=True), up
+            )
 
-        def socket_hold(state: dict[str, Any]) -> SE3:
+        def socket_hold(state: AlohaInsertionState) -> SE3:
             goal = SE3.from_rotation_and_translation(SO3.identity(), SOCKET_HOLD)
-            return self._held_tcp(state, "left", "socket", goal)
+            return self._held_tcp(state, "left", state.socket, goal)
 
-        def peg_standby(state: dict[str, Any]) -> SE3:
+        def peg_standby(state: AlohaInsertionState) -> SE3:
             # Peg level, on the socket's planned axis, clear of the mouth: safe while the socket is not ready.
             centre = SOCKET_HOLD + np.array([SOCKET_MOUTH_X_M + PEG_STANDBY_GAP_M + PEG_HALF_M[0], 0.0, 0.0])
-            return self._held_tcp(state, "right", "peg", SE3.from_rotation_and_translation(SO3.identity(), centre))
+            return self._held_tcp(state, "right", state.peg, SE3.from_rotation_and_translation(SO3.identity(), centre))
 
-        def peg_at(tip_x: float) -> Callable[[dict[str, Any]], SE3]:
-            def target(state: dict[str, Any]) -> SE3:
-                socket = se3(state["socket_pos"], state["socket_quat"])
-                goal = socket @ SE3.from_translation(np.array([tip_x + PEG_HALF_M[0], 0.0, 0.0]))
-                return self._held_tcp(state, "right", "peg", goal)
+        def peg_at(tip_x: float) -> Callable[[AlohaInsertionState], SE3]:
+            def target(state: AlohaInsertionState) -> SE3:
+                goal = pose_of(state.socket) @ SE3.from_translation(np.array([tip_x + PEG_HALF_M[0], 0.0, 0.0]))
+                return self._held_tcp(state, "right", state.peg, goal)
 
             return target
 
-        def socket_ready(state: dict[str, Any]) -> bool:
-            held = state["left_touch_socket"] and not state["socket_touch_table"]
+        def socket_ready(state: AlohaInsertionState) -> bool:
+            held = state.contacts.left_touch_socket and not state.contacts.socket_touch_table
             return self.scripts["left"].phase == "hold" and held
 
         right = [
-            Phase("approach", 1.4, above("right", "peg", peg_offset), 1.0),
-            Phase("descend", 0.8, peg_grasp, 1.0),
-            Phase("close", 0.5, peg_grasp, 0.0),
-            Phase("lift", 1.3, peg_standby, 0.0, until=socket_ready),
-            Phase("align", 0.6, peg_at(SOCKET_MOUTH_X_M + PRE_INSERT_GAP_M), 0.0),
-            Phase("insert", 1.2, peg_at(INSERT_TIP_X_M), 0.0),
-            Phase("hold", 10.0, peg_at(INSERT_TIP_X_M), 0.0),
+            phase("approach", 1.4, above("right", "peg", peg_offset), 1.0),
+            phase("descend", 0.8, peg_grasp, 1.0),
+            phase("close", 0.5, peg_grasp, 0.0),
+            phase("lift", 1.3, peg_standby, 0.0, until=socket_ready),
+            phase("align", 0.6, peg_at(SOCKET_MOUTH_X_M + PRE_INSERT_GAP_M), 0.0),
+            phase("insert", 1.2, peg_at(INSERT_TIP_X_M), 0.0),
+            phase("hold", 10.0, peg_at(INSERT_TIP_X_M), 0.0),
         ]
         left = [
-            Phase("approach", 1.4, above("left", "socket", socket_offset), 1.0),
-            Phase("descend", 0.8, socket_grasp, 1.0),
-            Phase("close", 0.5, socket_grasp, 0.0),
-            Phase("lift", 1.3, socket_hold, 0.0),
-            Phase("hold", 10.0, socket_hold, 0.0),
+            phase("approach", 1.4, above("left", "socket", socket_offset), 1.0),
+            phase("descend", 0.8, socket_grasp, 1.0),
+            phase("close", 0.5, socket_grasp, 0.0),
+            phase("lift", 1.3, socket_hold, 0.0),
+            phase("hold", 10.0, socket_hold, 0.0),
         ]
-        return {"left": ArmScript(left, start["left"]), "right": ArmScript(right, start["right"])}
+        return {"left": arm_script(left, start["left"]), "right": arm_script(right, start["right"])}
 
-    def _supervise(self, t: float, state: dict[str, Any]) -> None:
+    def _supervise(self, t: float, state: AlohaInsertionState) -> None:
         """Re-grasp a peg / socket that is back on the table; park the peg while the socket is re-grasped."""
-        right, left = self.scripts["right"], self.scripts["left"]
-        peg_lost = state["peg_touch_table"] and not state["right_touch_peg"]
-        socket_lost = state["socket_touch_table"] and not state["left_touch_socket"]
+        right, left, c = self.scripts["right"], self.scripts["left"], state.contacts
+        peg_lost = c.peg_touch_table and not c.right_touch_peg
+        socket_lost = c.socket_touch_table and not c.left_touch_socket
         if right.phase not in ("approach", "descend", "close") and right.elapsed(t) > RETRY_GRACE_S and peg_lost:
-            right.goto("approach", t)
+            right.goto("approach", t, state)
         if left.phase in ("lift", "hold") and left.elapsed(t) > RETRY_GRACE_S and socket_lost:
-            left.goto("approach", t)
+            left.goto("approach", t, state)
             if right.phase in ("align", "insert", "hold"):
-                right.goto("lift", t)
-
+                right.goto("lift", t, state)

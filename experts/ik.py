@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 from mink.lie import SE3
 
-__all__ = ["FrameSpec", "IKSolver", "joint_qpos_indices"]
+__all__ = ["FrameSpec", "IKSolver"]
 
 
 @dataclass(frozen=True)
@@ -36,11 +36,6 @@ class FrameSpec:
     orientation_cost: float = 1.0
     #: Levenberg-Marquardt damping; ~1 keeps motion smooth near singularities (mink ALOHA example).
     lm_damping: float = 1.0
-
-
-def joint_qpos_indices(model: mujoco.MjModel, joint_names: Sequence[str]) -> np.ndarray:
-    """qpos addresses of single-DOF joints, in the given order."""
-    return np.array([model.joint(n).qposadr[0] for n in joint_names], dtype=np.int64)
 
 
 class IKSolver:

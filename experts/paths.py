@@ -1,17 +1,18 @@
 """Time-parameterised trajectory helpers: min-jerk timing, screw-motion (SE3 geodesic) poses.
 
-A :class:`PoseSegment` moves from a start pose to an end pose over a fixed duration with a
-min-jerk time scaling, along the SE3 geodesic (``mink.lie.SE3.interpolate`` = constant screw).
-The end pose may be replaced on every tick (closed loop: the key pose follows the object);
-the path stays continuous because the progress ``s(t)`` is a function of time alone.
+A move goes from a start pose to an end pose over a fixed duration with a min-jerk time scaling,
+along the SE3 geodesic (``mink.lie.SE3.interpolate`` = constant screw). The end pose may be
+replaced on every tick (closed loop: the key pose follows the object); the path stays continuous
+because the progress ``s(t)`` is a function of time alone. :mod:`experts.script` runs such moves
+as phases.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from mink.lie import SE3, SO3
+
+from envs.state import Pose
 
 __all__ = [
     "min_jerk",
@@ -19,7 +20,7 @@ __all__ = [
     "lerp",
     "interpolate_pose",
     "pose",
-    "PoseSegment",
+    "pose_of",
 ]
 
 
@@ -52,23 +53,6 @@ def pose(position: np.ndarray, quat_wxyz: np.ndarray | None = None) -> SE3:
     return SE3.from_rotation_and_translation(rotation, np.asarray(position, dtype=np.float64))
 
 
-@dataclass
-class PoseSegment:
-    """A min-jerk screw move ``start -> end`` from time ``t0`` (s) for ``duration`` s; ``end`` may be updated."""
-
-    start: SE3
-    end: SE3
-    t0: float
-    duration: float
-
-    def progress(self, t: float) -> float:
-        """Min-jerk progress in [0, 1] at time ``t``."""
-        return progress(t, self.t0, self.duration)
-
-    def sample(self, t: float) -> SE3:
-        """Pose at time ``t`` (holds ``start`` before ``t0`` and ``end`` after the move)."""
-        return interpolate_pose(self.start, self.end, self.progress(t))
-
-    def done(self, t: float) -> bool:
-        """Whether the move is over at time ``t``."""
-        return t >= self.t0 + self.duration
+def pose_of(frame: Pose) -> SE3:
+    """SE3 of a task-state :class:`~envs.state.Pose`."""
+    return pose(frame.pos, frame.quat)

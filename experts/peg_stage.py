@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from envs.peg_stage import STEP_M, moves_to_action
+from envs.peg_stage import STEP_M, PegStageState, moves_to_action
 
 CLEARANCE_M = 0.003  # tip this far above the hole top before moving sideways
 JAM_LAG_M = 0.003  # commanded z ahead of the measured z by this much = jammed
@@ -30,10 +30,10 @@ class PegStageExpert:
         """Per-axis classes for the current state."""
         state = self._env.unwrapped.task_state()
         moves = np.zeros(3, dtype=np.int64)
-        xy_error = state["hole_pos"][:2] - state["target_pos"][:2]
+        xy_error = state.hole_pos[:2] - state.target_pos[:2]
         # Move an axis only while that brings the lattice target strictly closer to the hole.
         misaligned = np.abs(xy_error) > STEP_M / 2
-        tip_height = state["tip_pos"][2] - state["hole_pos"][2]
+        tip_height = state.tip_pos[2] - state.hole_pos[2]
 
         if self._backoff_left > 0:
             self._backoff_left -= 1
@@ -51,6 +51,6 @@ class PegStageExpert:
         return moves_to_action(moves)
 
     @staticmethod
-    def _jammed(state: dict[str, Any]) -> bool:
-        lag = state["stage_pos"][2] - state["target_pos"][2]
-        return bool(state["contact"] and lag > JAM_LAG_M)
+    def _jammed(state: PegStageState) -> bool:
+        lag = state.stage_pos[2] - state.target_pos[2]
+        return bool(state.contact and lag > JAM_LAG_M)

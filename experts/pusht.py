@@ -14,7 +14,8 @@ gym-pusht seeds there):
    (segments must keep R + 1 px), then push, re-evaluating the stroke every step, until the stroke
    or gain vanishes, the pusher leaves the push line, or another contact scores 1.5x better.
 
-All geometry is done in the T's body frame, where the T is two axis-aligned rectangles.
+All geometry is done in the T's body frame, where the T is two axis-aligned rectangles; the T's
+shape, edges, distances and frame changes are :mod:`envs.pusht_geometry`, shared with the env.
 """
 
 from __future__ import annotations
@@ -24,29 +25,19 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from envs.pusht import (
-    AGENT_RADIUS_PX,
-    BAR_PX,
-    STEM_PX,
+from envs.pusht import AGENT_RADIUS_PX, WORKSPACE_PX, PushTState
+from envs.pusht_geometry import (
+    EDGES,
     T_COG_PX,
     T_MASS,
     T_MOMENT_PX2,
-    WORKSPACE_PX,
+    body_to_world,
+    point_t_distance,
     rotation,
+    segment_t_distance,
+    world_to_body,
 )
 
-RECTS = np.array([BAR_PX, STEM_PX])  # (x_min, y_min, x_max, y_max) body frame, px
-#: Edges of the T outline: (start, end, outward normal), body frame px.
-EDGES = (
-    ((-60, 0), (60, 0), (0, -1)),
-    ((60, 0), (60, 30), (1, 0)),
-    ((60, 30), (15, 30), (0, 1)),
-    ((15, 30), (15, 120), (1, 0)),
-    ((15, 120), (-15, 120), (0, 1)),
-    ((-15, 120), (-15, 30), (-1, 0)),
-    ((-15, 30), (-60, 30), (0, 1)),
-    ((-60, 30), (-60, 0), (-1, 0)),
-)
 CANDIDATE_SPACING_PX = 4.0
 ANGLE_WEIGHT_PX = 60.0  # px per rad: 1 deg costs about as much coverage as 1 px
 STROKE_COST_PX = 25.0  # fixed cost per stroke (C0)
@@ -71,52 +62,7 @@ ESCAPE_OFFSETS = np.array(
 )
 
 
-# ----------------------------------------------------------------- geometry (body frame)
-def point_t_distance(points: np.ndarray) -> np.ndarray:
-    """Distance (px) from points (N, 2) to the T (0 inside)."""
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 1, 2)
-    lo, hi = RECTS[None, :, :2], RECTS[None, :, 2:]
-    gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
-    return np.linalg.norm(gap, axis=2).min(axis=1)
-
-
-def _segments_cross_rect(a: np.ndarray, b: np.ndarray, rect: np.ndarray) -> np.ndarray:
-    """Whether each segment a_i-b_i meets the axis-aligned rectangle (Liang-Barsky)."""
-    d = b - a
-    t0, t1 = np.zeros(len(a)), np.ones(len(a))
-    for axis in (0, 1):
-        lo, hi, p, s = rect[axis], rect[axis + 2], d[:, axis], a[:, axis]
-        parallel = np.abs(p) < 1e-12
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ta, tb = (lo - s) / p, (hi - s) / p
-        inside = (s >= lo) & (s <= hi)
-        tmin = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(ta, tb))
-        tmax = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(ta, tb))
-        t0, t1 = np.maximum(t0, tmin), np.minimum(t1, tmax)
-    return t0 <= t1
-
-
-def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from point p (2,) to each segment a_i-b_i."""
-    d = b - a
-    length2 = np.maximum((d * d).sum(axis=1), 1e-12)
-    t = np.clip(((p[None] - a) * d).sum(axis=1) / length2, 0.0, 1.0)
-    return np.linalg.norm(a + t[:, None] * d - p[None], axis=1)
-
-
-def segment_t_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Clearance (px) between segments a_i-b_i (N, 2) and the T."""
-    a, b = np.atleast_2d(a).astype(np.float64), np.atleast_2d(b).astype(np.float64)
-    a, b = np.broadcast_arrays(a, b)
-    best = np.minimum(point_t_distance(a), point_t_distance(b))
-    for rect in RECTS:
-        corners = np.array([[rect[0], rect[1]], [rect[2], rect[1]], [rect[2], rect[3]], [rect[0], rect[3]]])
-        for corner in corners:
-            best = np.minimum(best, _point_segment_distance(corner, a, b))
-        best = np.where(_segments_cross_rect(a, b, rect), 0.0, best)
-    return best
-
-
+# ----------------------------------------------------------------- candidates and graph (body frame)
 def make_candidates() -> tuple[np.ndarray, np.ndarray]:
     """Legal contact points (N, 2) and their inward push directions (N, 2), body frame."""
     points, normals = [], []
@@ -216,10 +162,10 @@ class PushTExpert:
         self._reset_plan()
 
     # ------------------------------------------------------------ model
-    def _evaluate(self, state: dict[str, Any]) -> dict[str, np.ndarray]:
+    def _evaluate(self, state: PushTState) -> dict[str, np.ndarray]:
         """Per candidate: twist per px, best stroke, gain, staging and contact points (world px)."""
-        pose, cog = state["block_pose"], state["block_cog"]
-        goal = state["goal_pose"]
+        pose, cog = state.block_pose, state.block_cog
+        goal = state.goal_pose
         rot = rotation(pose[2])
         goal_cog = goal[:2] + rotation(goal[2]) @ T_COG_PX
         error = np.array([*(goal_cog - cog), ANGLE_WEIGHT_PX * wrap(goal[2] - pose[2])])
@@ -239,16 +185,10 @@ class PushTExpert:
                 "contact": contact, "staging": staging}
 
     # ------------------------------------------------------------ planning
-    def _to_body(self, pose: np.ndarray, world: np.ndarray) -> np.ndarray:
-        return (np.asarray(world) - pose[:2]) @ rotation(pose[2])
-
-    def _to_world(self, pose: np.ndarray, body: np.ndarray) -> np.ndarray:
-        return np.asarray(body) @ rotation(pose[2]).T + pose[:2]
-
-    def _plan(self, state: dict[str, Any], candidate: int) -> tuple[float, list[np.ndarray]]:
+    def _plan(self, state: PushTState, candidate: int) -> tuple[float, list[np.ndarray]]:
         """Collision-free path (body frame) from the pusher to a candidate's staging point."""
-        pose = state["block_pose"]
-        start = self._to_body(pose, state["agent_pos"])
+        pose = state.block_pose
+        start = world_to_body(pose, state.agent_pos)
         goal = self._points[candidate] + self._normals[candidate] * (AGENT_RADIUS_PX + STAGING_PX)
         escape: list[np.ndarray] = []
         escape_length = 0.0
@@ -259,7 +199,7 @@ class PushTExpert:
             escape, escape_length = [point], float(np.linalg.norm(point - start))
             start = point
         lo, hi = WORKSPACE_MARGIN_PX, WORKSPACE_PX - WORKSPACE_MARGIN_PX
-        node_world = self._to_world(pose, self._nodes)
+        node_world = body_to_world(pose, self._nodes)
         node_ok = np.all((node_world >= lo) & (node_world <= hi), axis=1)
         length, path = shortest_path(start, goal, self._nodes, node_ok, self._edge_ok)
         return length + escape_length, escape + path
@@ -275,10 +215,10 @@ class PushTExpert:
             return None
         return points[np.flatnonzero(ok)[0]]
 
-    def _select(self, state: dict[str, Any], model: dict[str, np.ndarray]) -> tuple[int, float, list]:
+    def _select(self, state: PushTState, model: dict[str, np.ndarray]) -> tuple[int, float, list]:
         """Best candidate by gain / (path + stroke + C0) x noise factor: (index, score, body-frame path)."""
         gain, stroke = model["gain"], model["stroke"]
-        straight = np.linalg.norm(model["staging"] - state["agent_pos"], axis=1)
+        straight = np.linalg.norm(model["staging"] - state.agent_pos, axis=1)
         rough = gain / (straight + stroke + STROKE_COST_PX) * self._factor
         useful = (gain > MIN_GAIN) & (stroke > MIN_STROKE_PX)
         useful[self._banned] = False
@@ -317,15 +257,15 @@ class PushTExpert:
             self._mode = "approach"
         return self._approach_target(state, model)
 
-    def _back_off(self, state: dict[str, Any]) -> np.ndarray:
+    def _back_off(self, state: PushTState) -> np.ndarray:
         """A point clear of the T when the pusher touches it, else where the pusher is (world px)."""
-        pose = state["block_pose"]
-        start = self._to_body(pose, state["agent_pos"])
+        pose = state.block_pose
+        start = world_to_body(pose, state.agent_pos)
         point = self._escape_point(start) if point_t_distance(start[None])[0] < AGENT_RADIUS_PX + INFLATE_PX else None
-        return state["agent_pos"] if point is None else self._to_world(pose, point)
+        return state.agent_pos if point is None else body_to_world(pose, point)
 
-    def _approach_target(self, state: dict[str, Any], model: dict[str, np.ndarray]) -> np.ndarray:
-        pose, agent = state["block_pose"], state["agent_pos"]
+    def _approach_target(self, state: PushTState, model: dict[str, np.ndarray]) -> np.ndarray:
+        pose, agent = state.block_pose, state.agent_pos
         staging = model["staging"][self._candidate]
         if np.linalg.norm(agent - staging) < STAGING_TOL_PX:
             self._mode = "push"
@@ -342,14 +282,14 @@ class PushTExpert:
             if not np.isfinite(length):  # the T moved into the way: choose again
                 self._mode = "select"
                 return self._clip(self._back_off(state))
-        while len(self._path) > 1 and np.linalg.norm(self._to_world(pose, self._path[0]) - agent) < WAYPOINT_TOL_PX:
+        while len(self._path) > 1 and np.linalg.norm(body_to_world(pose, self._path[0]) - agent) < WAYPOINT_TOL_PX:
             self._path.pop(0)
-        waypoint = self._to_world(pose, self._path[0]) if self._path else staging
+        waypoint = body_to_world(pose, self._path[0]) if self._path else staging
         return self._clip(waypoint)
 
-    def _push_target(self, state: dict[str, Any], model: dict[str, np.ndarray]) -> np.ndarray | None:
+    def _push_target(self, state: PushTState, model: dict[str, np.ndarray]) -> np.ndarray | None:
         """Command along the current contact's push line, or None when the stroke is over."""
-        i, agent = self._candidate, state["agent_pos"]
+        i, agent = self._candidate, state.agent_pos
         stroke, gain = model["stroke"][i], model["gain"][i]
         contact, d = model["contact"][i], model["direction"][i]
         off_line = abs((agent - contact) @ np.array([-d[1], d[0]]))

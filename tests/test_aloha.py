@@ -142,17 +142,17 @@ def test_insertion_success_means_the_peg_is_inside(episode) -> None:
     if episode["env_id"] != INSERTION:
         pytest.skip("insertion only")
     state = episode["final_task_state"]
-    assert state["peg_touch_pin"]
-    assert np.all(np.abs(state["peg_tip_in_socket"]) <= SOCKET_CAVITY_HALF_M)
-    assert not state["peg_touch_table"] and not state["socket_touch_table"]
+    assert state.contacts.peg_touch_pin
+    assert np.all(np.abs(state.peg_tip_in_socket) <= SOCKET_CAVITY_HALF_M)
+    assert not state.contacts.peg_touch_table and not state.contacts.socket_touch_table
 
 
 def test_transfer_success_means_the_left_hand_holds_the_cube(episode) -> None:
     if episode["env_id"] != TRANSFER:
         pytest.skip("transfer only")
     state = episode["final_task_state"]
-    assert state["left_grasp_box"] and not state["box_touch_table"]
-    assert state["box_pos"][2] > 0.15
+    assert state.contacts.left_grasp_box and not state.contacts.box_touch_table
+    assert state.box.pos[2] > 0.15
 
 
 def test_joint_observations_follow_the_simulator(episode) -> None:

@@ -206,7 +206,7 @@ def test_expert_succeeds(env_id: str, mode: str, seeds: tuple[int, ...]) -> None
         _, rewards, info = run_expert(env, seed)
         assert info["is_success"], f"seed {seed}: rewards end at {rewards[-1]}"
         state = env.unwrapped.task_state()
-        assert state["left_pad_contact"] and state["right_pad_contact"] and not state["cube_on_table"]
+        assert state.left_pad_contact and state.right_pad_contact and not state.cube_on_table
 
 
 class _SubstepStages(Lite6LiftEnv):
@@ -215,7 +215,7 @@ class _SubstepStages(Lite6LiftEnv):
     def _simulate(self) -> None:
         for _ in range(self.n_substeps):
             mujoco.mj_step(self.model, self.data)
-            self.stages.append(self.task_state()["stage"])
+            self.stages.append(self.task_state().stage)
 
 
 class _OffCentreExpert(Lite6Expert):

@@ -109,7 +109,7 @@ def test_expert_succeeds_on_30_seeds(mode):
         actions, _, info = run_expert_episode(env, seed)
         assert info["is_success"], f"seed {seed} failed"
         state = env.unwrapped.task_state()
-        assert state["depth"] >= 0.015 and state["lateral_error"] < 0.00125
+        assert state.depth >= 0.015 and state.lateral_error < 0.00125
         assert len(actions) < 100
 
 
@@ -126,11 +126,11 @@ def test_expert_backs_off_and_realigns_after_landing_on_the_plate():
     env.reset(seed=4)
     base = env.unwrapped
     # Drive the peg straight down off the hole until it rests on the plate.
-    base.data.mocap_pos[0, :2] = base.task_state()["stage_pos"][:2] + [0.012, 0.0]
+    base.data.mocap_pos[0, :2] = base.task_state().stage_pos[:2] + [0.012, 0.0]
     for _ in range(40):
         env.step(moves_to_action([0, 0, -1]))
     landed = base.task_state()
-    assert landed["contact"] and landed["depth"] < 0.0005 and landed["target_pos"][2] < landed["stage_pos"][2] - 0.003
+    assert landed.contact and landed.depth < 0.0005 and landed.target_pos[2] < landed.stage_pos[2] - 0.003
     expert = PegStageExpert()
     expert.reset(env, 4)
     obs = base.state_vector()

@@ -119,12 +119,12 @@ def test_push_is_frictionless(env: PushTEnv) -> None:
     # a diagonal push on the crossbar's top face (normal +y through the CoG): the pusher slides
     # 16 px along the face but, without friction, the T moves only along the face normal
     set_pose(env, (248.0, 184.0), (256.0, 200.0, 0.0))
-    start = env.task_state()["block_cog"]
+    start = env.task_state().block_cog
     for _ in range(8):
         env.step(np.array([264.0, 224.0], np.float32))
     state = env.task_state()
-    moved = state["block_cog"] - start
-    assert state["agent_pos"][0] - 248.0 > 15.0
+    moved = state.block_cog - start
+    assert state.agent_pos[0] - 248.0 > 15.0
     assert moved[1] > 30.0 and abs(moved[0]) < 1.5
 
 
