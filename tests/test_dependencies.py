@@ -72,11 +72,22 @@ def imports_of(path: Path) -> list[Import]:
     return found
 
 
-def third_party_imports(folders: list[str], local: set[str]) -> list[Import]:
-    """Imports of every .py under ``folders`` that are neither stdlib nor ``local`` modules."""
-    files = sorted(p for folder in folders for p in (REPO / folder).rglob("*.py"))
-    return [i for f in files for i in imports_of(f)
+def third_party_imports(files: list[Path], local: set[str]) -> list[Import]:
+    """Imports of ``files`` that are neither stdlib nor ``local`` modules."""
+    return [i for f in sorted(files) for i in imports_of(f)
             if i.module not in sys.stdlib_module_names and i.module not in local]
+
+
+def package_files() -> list[Path]:
+    """Every module of our four packages."""
+    return [p for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py")]
+
+
+def pytest_files() -> list[Path]:
+    """What pytest imports: test modules, conftest and helpers beside them (not tests/learners/
+    scripts, which run under other projects' interpreters)."""
+    tests = REPO / "tests"
+    return [p for p in tests.rglob("*.py") if p.parent == tests or p.name.startswith("test_") or p.name == "conftest.py"]
 
 
 @functools.cache
@@ -101,7 +112,7 @@ def declared() -> dict[str, set[str]]:
 
 @pytest.fixture(scope="module")
 def package_imports() -> list[Import]:
-    return third_party_imports(list(PACKAGES), set(PACKAGES))
+    return third_party_imports(package_files(), set(PACKAGES))
 
 
 def test_every_imported_module_is_declared(declared, package_imports) -> None:
@@ -137,7 +148,7 @@ def test_the_dev_extra_installs_everything_the_tests_import(declared) -> None:
                 for e in re.search(r"\[(.*)\]", r).group(1).split(",")}
     installed = declared["core"] | declared["dev"] | set().union(*(declared[e] for e in included))
     local = set(PACKAGES) | {p.stem for p in (REPO / "tests").glob("*.py")} | {p.stem for p in (REPO / "bench").glob("*.py")}
-    missing = sorted({f"{i.module} ({i.path})" for i in third_party_imports(["tests"], local)
+    missing = sorted({f"{i.module} ({i.path})" for i in third_party_imports(pytest_files(), local)
                       if not distributions(i.module) & installed})
     assert not missing, f"tests import modules that pip install -e '.[dev]' does not bring: {missing}"
 
