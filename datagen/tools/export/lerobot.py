@@ -1,0 +1,347 @@
+"""LeRobotDataset v3.0: a folder ``LeRobotDataset(repo_id, root=DIR)`` loads offline.
+
+    meta/info.json                             codebase_version "v3.0", fps, robot_type, features (every column)
+    meta/stats.json                            mean / std / min / max / count per feature (images in [0, 1], (3, 1, 1))
+    meta/tasks.parquet                         task string (pandas index) -> task_index
+    meta/episodes/chunk-000/file-000.parquet   per episode: length, dataset_from/to_index, video from/to timestamps
+    data/chunk-000/file-000.parquet            one row per frame, one row group per episode
+    videos/observation.images.<cam>/chunk-000/file-000.mp4   every episode back to back (video mode)
+
+Columns: ``observation.state``, ``observation.environment_state``, ``action``, ``expert_action``,
+``next.reward`` (the reward of the step, LeRobot's name), ``next.done``, and LeRobot's own
+``timestamp`` (frame_index / fps), ``frame_index``, ``episode_index``, ``index``, ``task_index``.
+Cameras are AV1 (SVT-AV1, crf 30, a key frame every 2 frames, yuv420p: LeRobot's own encoder
+settings) or h264 video, or with ``images="image"`` lossless PNG bytes inside the parquet file.
+Depth frames are skipped with a warning: LeRobot classifies every non-image ``observation.*``
+feature as robot state, so a depth map would be fed to policies as a state vector.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import av
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from datagen.errors import ConfigError
+from datagen.store.format import EpisodeStore, image_key
+from datagen.store.stats import RunningStats, compute_stats
+from datagen.tools.export import Advance, ExportOptions, export_cameras, iter_rows
+
+CODEBASE_VERSION = "v3.0"
+CHUNKS_SIZE = 1000  # LeRobot's default files per chunk folder
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"
+#: Encoders per --video-codec, first available wins; options as LeRobot's encode_video_frames.
+ENCODERS = {"av1": ("libsvtav1", "libaom-av1"), "h264": ("libx264", "h264")}
+CRF, GOP = 30, 2
+IMAGE_BATCH = 256  # rows of PNG frames per read in image mode
+#: Store key -> LeRobot column for the low-dimensional arrays exported.
+LOW_DIM = {
+    "observation.state": "observation.state",
+    "observation.environment_state": "observation.environment_state",
+    "action": "action",
+    "expert_action": "expert_action",
+    "reward": "next.reward",
+}
+INDEX_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+TASK_DESCRIPTIONS = {
+    "insertion": "Insert the peg into the socket.",
+    "transfer_cube": "Pick up the cube with the right arm and hand it over to the left arm.",
+    "lite6_grasp": "Grasp the cube.",
+    "lite6_lift": "Lift the cube 20 cm above the table.",
+    "peg_stage": "Insert the peg into the hole.",
+    "pusht": "Push the T-shaped block onto the T-shaped target.",
+}
+ROBOT_TYPES = {"insertion": "aloha", "transfer_cube": "aloha", "lite6_grasp": "lite6", "lite6_lift": "lite6",
+               "peg_stage": "cartesian_stage", "pusht": "pusht"}
+
+
+def video_encoder(codec: str) -> str:
+    """The PyAV encoder name for ``--video-codec`` (libsvtav1 or libaom-av1; libx264)."""
+    for name in ENCODERS[codec]:
+        if name in av.codecs_available:
+            try:
+                av.Codec(name, "w")
+                return name
+            except Exception:  # listed but without an encoder in this build
+                continue
+    raise ConfigError(f"this PyAV build has no {codec} encoder (tried {', '.join(ENCODERS[codec])}); "
+                      "try --video-codec h264 or --images image")
+
+
+def store_fps(store: EpisodeStore) -> int:
+    """The store's control rate as LeRobot's integer fps."""
+    fps = float(store.attrs.get("fps", 0))
+    if fps <= 0 or fps != round(fps):
+        raise ConfigError(f"LeRobot needs an integer fps; {store.path} has fps {fps}")
+    return int(fps)
+
+
+def check(store: EpisodeStore, options: ExportOptions) -> None:
+    """Encoder, integer fps and even frame sizes for yuv420p video."""
+    store_fps(store)
+    cameras = export_cameras(store, options)
+    if cameras and options.images == "video":
+        video_encoder(options.video_codec)
+        for cam in cameras:
+            height, width = store.array(image_key(cam)).shape[1:3]
+            if height % 2 or width % 2:
+                raise ConfigError(f"camera {cam!r} frames are {height}x{width}: yuv420p video needs even sizes "
+                                  "(use --images image)")
+
+
+def looks_like(path: Path) -> bool:
+    """A folder with ``meta/info.json``."""
+    return (path / "meta" / "info.json").is_file()
+
+
+def task_description(store: EpisodeStore, options: ExportOptions) -> str:
+    """The natural-language task string of every frame."""
+    task = str(store.attrs.get("task", ""))
+    return options.task_description or TASK_DESCRIPTIONS.get(task) or task.replace("_", " ")
+
+
+def _vector_feature(dtype: str, shape: tuple[int, ...]) -> dict[str, Any]:
+    return {"dtype": dtype, "shape": list(shape) or [1], "names": None}
+
+
+def features(store: EpisodeStore, cameras: list[str], options: ExportOptions) -> dict[str, dict[str, Any]]:
+    """LeRobot ``features``: every parquet column and every camera, in column order."""
+    out: dict[str, dict[str, Any]] = {}
+    for cam in cameras:
+        height, width, channels = store.array(image_key(cam)).shape[1:]
+        out[image_key(cam)] = {"dtype": options.images, "shape": [height, width, channels],
+                               "names": ["height", "width", "channels"]}
+    for key, column in LOW_DIM.items():
+        if key in store.data_keys():
+            out[column] = _vector_feature("float32", store.array(key).shape[1:])
+    out["next.done"] = _vector_feature("bool", ())
+    out["timestamp"] = _vector_feature("float32", ())
+    for column in INDEX_COLUMNS[1:]:
+        out[column] = _vector_feature("int64", ())
+    return out
+
+
+def _arrow_column(values: np.ndarray, feature: dict[str, Any]) -> Any:
+    """A numpy column as the arrow type HF ``datasets`` reads for the feature (Value / fixed-size list)."""
+    if feature["shape"] == [1]:
+        return pa.array(values.reshape(-1))
+    flat = pa.array(values.reshape(-1))
+    return pa.FixedSizeListArray.from_arrays(flat, int(values.shape[1]))
+
+
+class _VideoWriter:
+    """One mp4 per camera; episodes are appended back to back, pts = global frame index."""
+
+    def __init__(self, path: Path, encoder: str, fps: int, height: int, width: int) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.frames = 0
+        self.container = av.open(str(path), "w")
+        options = {"g": str(GOP), "crf": str(CRF)}
+        if encoder == "libsvtav1":
+            options["preset"] = "12"
+        self.stream = self.container.add_stream(encoder, rate=fps, options=options)
+        self.stream.width, self.stream.height, self.stream.pix_fmt = width, height, "yuv420p"
+        self.stream.time_base = Fraction(1, fps)
+
+    def write(self, frames: np.ndarray) -> None:
+        for image in frames:
+            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="rgb24")
+            frame.pts = self.frames
+            self.frames += 1
+            for packet in self.stream.encode(frame):
+                self.container.mux(packet)
+
+    def close(self) -> None:
+        for packet in self.stream.encode():
+            self.container.mux(packet)
+        self.container.close()
+
+
+def _png_encoder(height: int, width: int) -> Any:
+    codec = av.CodecContext.create("png", "w")
+    codec.width, codec.height, codec.pix_fmt = width, height, "rgb24"
+    return codec
+
+
+def _png(codec: Any, image: np.ndarray) -> bytes:
+    packets = codec.encode(av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="rgb24"))
+    return b"".join(bytes(p) for p in packets)
+
+
+def video_info(encoder: str, fps: int, height: int, width: int) -> dict[str, Any]:
+    """The ``info`` block LeRobot records for a video feature."""
+    codec = "av1" if "av1" in encoder else "h264"
+    return {"video.height": height, "video.width": width, "video.codec": codec, "video.pix_fmt": "yuv420p",
+            "video.is_depth_map": False, "video.fps": fps, "video.channels": 3, "has_audio": False}
+
+
+def write(store: EpisodeStore, out: Path, options: ExportOptions, advance: Advance) -> None:
+    """Write the dataset folder ``out``."""
+    os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its banner per file otherwise; errors still show
+    av.logging.set_level(av.logging.ERROR)
+    fps = store_fps(store)
+    cameras = export_cameras(store, options)
+    if store.cameras(depth=True):
+        print(f"datagen: warning: depth frames ({', '.join(store.cameras(depth=True))}) are not exported to "
+              "LeRobot (it would read them as robot state)", file=sys.stderr)
+    feats = features(store, cameras, options)
+    video = options.images == "video"
+    encoder = video_encoder(options.video_codec) if cameras and video else ""
+    shapes = {cam: store.array(image_key(cam)).shape[1:3] for cam in cameras}
+    videos = {cam: _VideoWriter(out / VIDEO_PATH.format(video_key=image_key(cam), chunk_index=0, file_index=0),
+                                encoder, fps, *shapes[cam]) for cam in cameras} if video else {}
+    pngs = {cam: _png_encoder(*shapes[cam]) for cam in cameras} if not video else {}
+    schema = pa.schema([(name, _arrow_type(ft)) for name, ft in feats.items()
+                        if ft["dtype"] != "video"])
+    data_file = out / DATA_PATH.format(chunk_index=0, file_index=0)
+    data_file.parent.mkdir(parents=True)
+    index_stats = {name: RunningStats() for name in ("next.done", *INDEX_COLUMNS)}
+    episodes: list[dict[str, Any]] = []
+    try:
+        with pq.ParquetWriter(str(data_file), schema) as writer:
+            for index in range(store.n_episodes):
+                rows = store.episode_slice(index)
+                columns = _episode_columns(store, index, rows, fps, feats)
+                for name, stats in index_stats.items():
+                    stats.update(columns[name].reshape(-1, 1).astype(np.float64))
+                step = IMAGE_BATCH if pngs else rows.stop - rows.start  # PNG rows are large: several groups
+                for lo in range(rows.start, rows.stop, step):
+                    hi = min(rows.stop, lo + step)
+                    batch = {name: values[lo - rows.start:hi - rows.start] for name, values in columns.items()}
+                    for cam in pngs:
+                        frames = store.array(image_key(cam))[lo:hi]
+                        batch[image_key(cam)] = [{"bytes": _png(pngs[cam], f), "path": None} for f in frames]
+                    writer.write_table(_table(schema, batch, feats))
+                episode = _episode_row(index, rows, task_description(store, options), fps)
+                for cam, writer_ in videos.items():
+                    start = writer_.frames
+                    for block in iter_rows(store, image_key(cam), rows):
+                        writer_.write(block)
+                    episode[f"videos/{image_key(cam)}/chunk_index"] = 0
+                    episode[f"videos/{image_key(cam)}/file_index"] = 0
+                    episode[f"videos/{image_key(cam)}/from_timestamp"] = start / fps
+                    episode[f"videos/{image_key(cam)}/to_timestamp"] = writer_.frames / fps
+                episodes.append(episode)
+                advance(rows.stop - rows.start)
+    finally:
+        for writer_ in videos.values():
+            writer_.close()
+    for cam in videos:
+        feats[image_key(cam)]["info"] = video_info(encoder, fps, *shapes[cam])
+    _write_meta(store, out, feats, episodes, fps, cameras, index_stats, options)
+
+
+def _arrow_type(feature: dict[str, Any]) -> Any:
+    if feature["dtype"] == "image":
+        return pa.struct([("bytes", pa.binary()), ("path", pa.string())])
+    scalar = pa.from_numpy_dtype(np.dtype(feature["dtype"]))
+    return scalar if feature["shape"] == [1] else pa.list_(scalar, int(np.prod(feature["shape"])))
+
+
+def _episode_columns(store: EpisodeStore, index: int, rows: slice, fps: int,
+                     feats: dict[str, dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Low-dimensional and index columns of one episode."""
+    length = rows.stop - rows.start
+    data = store.get_episode(index, [k for k, c in LOW_DIM.items() if c in feats])
+    columns = {LOW_DIM[key]: np.asarray(values, dtype=np.float32) for key, values in data.items()}
+    frame_index = np.arange(length, dtype=np.int64)
+    columns["next.done"] = frame_index == length - 1
+    columns["timestamp"] = (frame_index / fps).astype(np.float32)
+    columns["frame_index"] = frame_index
+    columns["episode_index"] = np.full(length, index, dtype=np.int64)
+    columns["index"] = np.arange(rows.start, rows.stop, dtype=np.int64)
+    columns["task_index"] = np.zeros(length, dtype=np.int64)
+    return columns
+
+
+def _table(schema: Any, batch: dict[str, Any], feats: dict[str, dict[str, Any]]) -> Any:
+    arrays = []
+    for field in schema:
+        values = batch[field.name]
+        if feats[field.name]["dtype"] == "image":
+            arrays.append(pa.array(values, type=field.type))
+        else:
+            arrays.append(_arrow_column(np.asarray(values), feats[field.name]).cast(field.type))
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def _episode_row(index: int, rows: slice, task: str, fps: int) -> dict[str, Any]:
+    return {"episode_index": index, "tasks": [task], "length": rows.stop - rows.start,
+            "data/chunk_index": 0, "data/file_index": 0,
+            "dataset_from_index": rows.start, "dataset_to_index": rows.stop,
+            "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0}
+
+
+def lerobot_stats(store: EpisodeStore, cameras: list[str], index_stats: dict[str, RunningStats]) -> dict[str, Any]:
+    """stats.json: our store statistics in LeRobot's conventions (images / 255, shape (3, 1, 1))."""
+    keys = [k for k in LOW_DIM if k in store.data_keys()] + [image_key(c) for c in cameras]
+    out: dict[str, Any] = {}
+    for key, stats in compute_stats(store, keys).items():
+        if key in LOW_DIM:
+            out[LOW_DIM[key]] = {name: np.atleast_1d(v).tolist() for name, v in stats.items()}
+        else:
+            out[key] = {name: (v.tolist() if name == "count" else (v / 255.0).reshape(-1, 1, 1).tolist())
+                        for name, v in stats.items()}
+    for name, running in index_stats.items():
+        out[name] = {k: np.atleast_1d(v).tolist() for k, v in running.result().items()}
+    return out
+
+
+def _write_meta(store: EpisodeStore, out: Path, feats: dict[str, dict[str, Any]],
+                episodes: list[dict[str, Any]], fps: int, cameras: list[str],
+                index_stats: dict[str, RunningStats], options: ExportOptions) -> None:
+    meta = out / "meta"
+    (meta / "episodes" / "chunk-000").mkdir(parents=True)
+    n_frames = store.n_steps
+    info = {
+        "codebase_version": CODEBASE_VERSION,
+        "robot_type": ROBOT_TYPES.get(str(store.attrs.get("task"))),
+        "total_episodes": store.n_episodes,
+        "total_frames": n_frames,
+        "total_tasks": 1,
+        "chunks_size": CHUNKS_SIZE,
+        "data_files_size_in_mb": max(100, int(_mb(out / DATA_PATH.format(chunk_index=0, file_index=0))) + 1),
+        "video_files_size_in_mb": 200,
+        "fps": fps,
+        "splits": {"train": f"0:{store.n_episodes}"},
+        "data_path": DATA_PATH,
+        "video_path": VIDEO_PATH if cameras and options.images == "video" else None,
+        "features": feats,
+    }
+    (meta / "info.json").write_text(json.dumps(info, indent=4))
+    (meta / "stats.json").write_text(json.dumps(lerobot_stats(store, cameras, index_stats), indent=4))
+    pq.write_table(pa.Table.from_pylist(episodes), str(out / EPISODES_FILE))
+    _write_tasks(meta / "tasks.parquet", [task_description(store, options)])
+
+
+def _write_tasks(path: Path, tasks: list[str]) -> None:
+    """tasks.parquet as pandas writes it: the task string is the index, ``task_index`` the column."""
+    table = pa.table({"task_index": pa.array(range(len(tasks)), pa.int64()), "task": pa.array(tasks, pa.string())})
+    pandas_meta = {
+        "index_columns": ["task"],
+        "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode", "numpy_type": "object",
+                            "metadata": {"encoding": "UTF-8"}}],
+        "columns": [
+            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
+             "metadata": None},
+            {"name": "task", "field_name": "task", "pandas_type": "unicode", "numpy_type": "object",
+             "metadata": None},
+        ],
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": "2.2.0",
+    }
+    pq.write_table(table.replace_schema_metadata({"pandas": json.dumps(pandas_meta)}), str(path))
+
+
+def _mb(path: Path) -> float:
+    return path.stat().st_size / 2**20
