@@ -73,7 +73,7 @@ def test_policy_from_a_file_with_arguments(tmp_path):
 def test_bad_policies_get_one_line_and_no_store(tmp_path):
     out = tmp_path / "x.zarr"
     assert_one_line_error(run_cli("eval", "-t", "peg_stage", "--policy", "no_such_module:make", "-o", str(out)),
-                          "cannot import policy")
+                          "cannot import --policy")
     assert_one_line_error(run_cli("eval", "-t", "peg_stage", "--policy", "numpy:zeros", "-a", "shape=3",
                                   "-o", str(out)), "no reset or act")
     assert_one_line_error(run_cli("eval", "-t", "peg_stage", "--policy", "random", "-a", "x=1"), "no --policy-arg")

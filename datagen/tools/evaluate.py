@@ -30,6 +30,7 @@ from experts.label import ExpertLabel
 
 EVAL_BASE_SEED = 1_000_000
 WILSON_Z = 1.959964  # two-sided 95 %
+MIX_SEED_TAG = 0xDA66E  # separates the expert-mixing stream from the env's seed stream
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,9 @@ class EvalConfig:
     env_kwargs: dict[str, Any] = field(default_factory=dict)  # mode, image_size, image_quality
     record: bool = False  # label with the expert and return store arrays
     video_camera: str | None = None
+    #: DAgger's beta: per step, execute the expert's label instead of the policy's action with this
+    #: probability (drawn from the episode seed, so a rollout replays exactly). Needs ``record``.
+    expert_mix: float = 0.0
 
 
 @dataclass
@@ -64,14 +68,16 @@ class EpisodeOutcome:
 class EvalRunner:
     """One worker's policy env, policy and (when recording) expert oracle and replay env."""
 
-    def __init__(self, config: EvalConfig, base_seed: int) -> None:
+    def __init__(self, config: EvalConfig, base_seed: int, policy: Any = None) -> None:
         spec = get_task(config.task)
         if config.obs_type not in OBS_TYPES:
             raise ConfigError(f"--obs-type must be one of {', '.join(OBS_TYPES)}, got {config.obs_type!r}")
+        if not 0.0 <= config.expert_mix <= 1.0 or (config.expert_mix > 0 and not config.record):
+            raise ConfigError(f"expert mixing needs 0 <= beta <= 1 and recording, got {config.expert_mix}")
         self.config, self.base_seed = config, base_seed
         env = spec.make_env(obs_type=config.obs_type, camera_names=config.cameras, **config.env_kwargs)
         self.env = ExpertLabel(env, make_expert(spec)) if config.record else env
-        self.policy = load_policy(config.policy, spec, config.policy_args)
+        self.policy = policy if policy is not None else load_policy(config.policy, spec, config.policy_args)
         self._replay_env = recording_env(spec, config.cameras, config.env_kwargs) if config.record else None
         if config.video_camera is not None and config.video_camera not in env.unwrapped.available_cameras():
             raise ConfigError(f"unknown --video-camera {config.video_camera!r}; this scene has "
@@ -84,15 +90,18 @@ class EvalRunner:
         dtype = action_dtype(env.action_space)
         obs, info = env.reset(seed=seed)
         self.policy.reset(env, seed)
+        mix_rng = np.random.default_rng([seed, MIX_SEED_TAG])
         actions, labels, states, rewards, frames = [], [], [], [], []
         done = False
         while not done:
             states.append(base.get_physics_state())
             if self.config.video_camera is not None:
                 frames.append(base.renderer.rgb(base.data, self.config.video_camera, base.image_size))
+            action = np.asarray(self.policy.act(obs), dtype=dtype)  # always asked: keeps its history
             if self.config.record:
                 labels.append(np.asarray(info["expert_action"], dtype=dtype))
-            action = np.asarray(self.policy.act(obs), dtype=dtype)
+                if self.config.expert_mix > 0 and mix_rng.random() < self.config.expert_mix:
+                    action = labels[-1]
             obs, reward, terminated, truncated, info = env.step(action)
             actions.append(action)
             rewards.append(reward)

@@ -44,10 +44,11 @@ class RandomPolicy:
         return self._space.sample()
 
 
-def _import_factory(text: str) -> Callable[..., Any]:
+def import_factory(text: str, flag: str = "--policy") -> Callable[..., Any]:
+    """The object ``module:attr`` or ``file.py:attr`` names (the current directory is importable)."""
     module_name, sep, attr = text.rpartition(":")
     if not sep or not module_name or not attr:
-        raise ConfigError(f"--policy must be 'expert', 'random', 'module:factory' or 'file.py:factory', got {text!r}")
+        raise ConfigError(f"{flag} must look like 'module:name' or 'file.py:name', got {text!r}")
     try:
         if module_name.endswith(".py"):
             path = Path(module_name)
@@ -63,7 +64,7 @@ def _import_factory(text: str) -> Callable[..., Any]:
             module = importlib.import_module(module_name)
         return getattr(module, attr)
     except (ImportError, AttributeError) as exc:
-        raise ConfigError(f"cannot import policy {text!r}: {exc}") from None
+        raise ConfigError(f"cannot import {flag} {text!r}: {exc}") from None
 
 
 def load_policy(text: str, spec: TaskSpec, args: Mapping[str, Any] | None = None) -> Any:
@@ -75,7 +76,7 @@ def load_policy(text: str, spec: TaskSpec, args: Mapping[str, Any] | None = None
         if args:
             raise ConfigError(f"the random policy takes no --policy-arg, got {sorted(args)}")
         return RandomPolicy()
-    factory = _import_factory(text)
+    factory = import_factory(text)
     try:
         inspect.signature(factory).bind(**args)
     except TypeError as exc:

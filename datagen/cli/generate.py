@@ -1,0 +1,180 @@
+"""``datagen list``, ``run`` and ``info``: the task table, generation, a store's summary."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from datagen.cli import app, err_console, out_console, parse_cameras, parse_image_size, parse_options
+
+@app.command("list")
+def list_tasks() -> None:
+    """List the tasks with robot, action/observation shapes, fps and cameras."""
+    from datagen.pipeline.config import recording_env
+    from envs.registry import TASKS
+    from experts import expert_options
+
+    table = Table(title="mujoco-datagen tasks")
+    columns = ("task", "gym id", "robot / scene", "action", "agent_pos", "env state", "fps", "steps", "cameras",
+               "expert options")
+    for column in columns:
+        table.add_column(column)
+    for spec in TASKS.values():
+        try:
+            env = recording_env(spec, spec.default_cameras)
+            options = ", ".join(f"{k}={v}" for k, v in expert_options(spec).items()) or "-"
+        except Exception as exc:  # keep listing the others; say why this one is unavailable
+            table.add_row(spec.name, spec.env_id, spec.robot, escape(f"unavailable: {exc}"), *[""] * 6)
+            continue
+        base = env.unwrapped
+        table.add_row(
+            spec.name, spec.env_id, spec.robot, _space_shape(env.action_space),
+            str(base.agent_pos().shape[0]), str(base.environment_state().shape[0]),
+            str(base.metadata["render_fps"]), str(env.spec.max_episode_steps),
+            ", ".join(f"[b]{c}[/b]" if c in spec.default_cameras else c for c in base.available_cameras()),
+            options,
+        )
+        env.close()
+    out_console.print(table)
+    out_console.print("Default cameras in bold.")
+
+
+def _space_shape(space) -> str:
+    from gymnasium import spaces
+
+    if isinstance(space, spaces.MultiDiscrete):
+        return escape(f"MultiDiscrete{space.nvec.tolist()}")  # brackets would read as rich markup
+    return f"Box{tuple(space.shape)}"
+
+
+@app.command()
+def run(
+    task: str = typer.Option(..., "--task", "-t", help="Task name (see `datagen list`)."),
+    n: int = typer.Option(10, "--n", "-n", help="Verified episodes to store."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output store (default data/<task>.zarr)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Base seed: attempt k uses seed + k (default 0)."),
+    workers: int = typer.Option(1, "--workers", "-w", help="Worker processes."),
+    backend: str = typer.Option("local", "--backend", help="local or ray."),
+    cameras: Optional[str] = typer.Option(None, "--cameras", help="Comma-separated cameras, or 'none' (state only)."),
+    image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH, e.g. 480x640."),
+    mode: Optional[str] = typer.Option(None, "--mode", help="Initial states: random (default) or fixed."),
+    noise: Optional[float] = typer.Option(None, "--noise", help="Execution noise sigma (action units); clean labels kept."),
+    depth: bool = typer.Option(False, "--depth", help="Also store depth images (metres)."),
+    image_quality: Optional[str] = typer.Option(None, "--image-quality", help="scene (default), fast (no shadows) or high (4x MSAA)."),
+    zarr_format: int = typer.Option(3, "--zarr-format", help="3 (default) or 2 for readers pinned to zarr<3."),
+    image_codec: Optional[str] = typer.Option(None, "--image-codec", help="lz4 (default, fast writes) or zstd (about 40 % smaller)."),
+    resume: bool = typer.Option(False, "--resume", help="Continue an existing store up to N episodes."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
+    max_attempts: Optional[int] = typer.Option(None, "--max-attempts", help="Give up after this many attempts (default 10 N + 20)."),
+    expert_option: Optional[list[str]] = typer.Option(None, "--expert-option", "-x", help="KEY=VALUE for the expert (repeatable; `datagen list` shows them)."),
+) -> None:
+    """Generate N open-loop-verified expert episodes into a zarr store.
+
+    With --resume, settings not given on the command line are taken from the store."""
+    from datagen.pipeline.config import GenerationConfig
+    from datagen.pipeline.factory import check_run_settings, generate, prepare_output
+    from datagen.store.format import EpisodeStore
+    from envs.registry import get_task
+
+    spec = get_task(task)
+    check_run_settings(n, workers, backend, max_attempts)
+    out = out or Path("data") / f"{spec.name}.zarr"
+    stored = EpisodeStore.open(out).attrs if resume and out.exists() else {}
+    stored_kwargs = stored.get("env_kwargs", {})
+    env_kwargs = {
+        "mode": mode or stored_kwargs.get("mode", "random"),
+        "image_quality": image_quality or stored_kwargs.get("image_quality", "scene"),
+    }
+    size = parse_image_size(image_size)
+    if size is not None:
+        env_kwargs["image_size"] = list(size)
+    elif "image_size" in stored_kwargs:
+        env_kwargs["image_size"] = stored_kwargs["image_size"]
+    config = GenerationConfig(
+        task=spec.name, env_kwargs=env_kwargs,
+        cameras=parse_cameras(cameras, tuple(stored.get("cameras", spec.default_cameras))),
+        depth=depth or bool(stored.get("depth", False)),
+        noise=noise if noise is not None else float(stored.get("noise", 0.0)),
+        base_seed=seed if seed is not None else int(stored.get("base_seed", 0)),
+        image_codec=image_codec or stored.get("image_codec", "lz4"),
+        expert_options={**stored.get("expert_options", {}), **parse_options(expert_option)},
+    )
+    store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format)
+    progress = Progress(
+        TextColumn(f"[bold]{spec.name}[/bold]"), BarColumn(), TextColumn("{task.completed}/{task.total} verified"),
+        TextColumn("{task.fields[attempted]} attempted"), TextColumn("yield {task.fields[yield_pct]:.0f}%"),
+        TextColumn("{task.fields[rate]:.1f} eps/min"), TimeElapsedColumn(), TimeRemainingColumn(),
+        console=err_console,
+    )
+    with progress:
+        bar = progress.add_task("run", total=n, attempted=0, yield_pct=0.0, rate=0.0)
+
+        log_every = max(1, n // 20)  # a log file (no terminal) gets ~20 plain progress lines
+
+        def show(result, summary) -> None:
+            progress.update(bar, completed=summary.total_episodes, attempted=summary.attempted,
+                            yield_pct=100 * summary.yield_rate, rate=summary.episodes_per_minute)
+            if not err_console.is_terminal and result.verified and summary.total_episodes % log_every == 0:
+                err_console.print(f"{summary.total_episodes}/{n} verified, {summary.attempted} attempted, "
+                                  f"yield {100 * summary.yield_rate:.0f} %, {summary.episodes_per_minute:.1f} episodes/min")
+
+        summary = generate(config, store, n, workers=workers, backend=backend,
+                           max_attempts=max_attempts, on_result=show)
+    _print_summary(summary, n)
+    if summary.interrupted:
+        err_console.print(f"interrupted: {summary.total_episodes} episodes are safe in {out}; continue with --resume")
+        raise typer.Exit(130)
+    if summary.total_episodes < n:
+        err_console.print(f"stopped after {summary.attempted} attempts with {summary.total_episodes}/{n} episodes "
+                          "(raise --max-attempts or check the expert)")
+        raise typer.Exit(1)
+
+
+def _print_summary(summary, n: int) -> None:
+    table = Table(title=f"datagen run -> {summary.out}", show_header=False)
+    table.add_row("episodes in store", f"{summary.total_episodes} / {n}")
+    table.add_row("verified / attempted (this run)", f"{summary.verified} / {summary.attempted}")
+    table.add_row("yield", f"{100 * summary.yield_rate:.1f} %")
+    table.add_row("steps stored", str(summary.steps))
+    table.add_row("wall time", f"{summary.seconds:.1f} s")
+    table.add_row("episodes / minute", f"{summary.episodes_per_minute:.1f}")
+    for reason, count in summary.failures.most_common():
+        table.add_row("rejected", f"{count} x {reason}")
+    out_console.print(table)
+
+
+@app.command()
+def info(path: Path = typer.Argument(..., help="A datagen store.")) -> None:
+    """Episodes, steps, keys with shapes and dtypes, yield and size on disk."""
+    from datagen.store.format import EpisodeStore
+
+    store = EpisodeStore.open(path)
+    attrs = store.attrs
+    lengths = store.episode_lengths()
+    head = Table(title=str(path), show_header=False)
+    head.add_row("task", f"{attrs.get('task')} ({attrs.get('env_id')})")
+    head.add_row("zarr format", str(store.zarr_format))
+    head.add_row("episodes", str(store.n_episodes))
+    head.add_row("steps", f"{store.n_steps}" + (f" (length {lengths.min()}-{lengths.max()}, mean {lengths.mean():.1f})" if len(lengths) else ""))
+    attempts = attrs.get("attempts")
+    if attempts:
+        head.add_row("yield", f"{store.n_episodes}/{attempts} = {100 * store.n_episodes / attempts:.1f} %")
+    head.add_row("fps", str(attrs.get("fps")))
+    head.add_row("cameras", ", ".join(attrs.get("cameras", [])) or "none")
+    head.add_row("env kwargs", str(attrs.get("env_kwargs")))
+    head.add_row("expert / noise", f"{attrs.get('expert')} / {attrs.get('noise')}")
+    head.add_row("base seed", str(attrs.get("base_seed")))
+    head.add_row("size on disk", f"{store.size_bytes() / 2**20:.1f} MiB")
+    out_console.print(head)
+    keys = Table(title="data")
+    for column in ("key", "shape", "dtype", "chunks"):
+        keys.add_column(column)
+    for key in store.data_keys():
+        array = store.array(key)
+        keys.add_row(key, str((store.n_steps, *array.shape[1:])), str(array.dtype), str(array.chunks))
+    out_console.print(keys)

@@ -1,0 +1,105 @@
+"""Commands for learners: ``eval`` (closed-loop evaluation of any policy) and ``dagger``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from datagen.cli import app, err_console, out_console, parse_cameras, parse_image_size, parse_options
+from datagen.errors import ConfigError
+
+@app.command("eval")
+def eval_policy(
+    task: str = typer.Option(..., "--task", "-t", help="Task name (see `datagen list`)."),
+    policy: str = typer.Option("expert", "--policy", "-p", help="expert, random, module:factory or file.py:factory."),
+    policy_arg: Optional[list[str]] = typer.Option(None, "--policy-arg", "-a", help="KEY=VALUE for the policy factory (repeatable)."),
+    n: int = typer.Option(50, "--n", "-n", help="Rollouts (one per seed)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="First seed (default 1000000: disjoint from `datagen run`'s seeds)."),
+    workers: int = typer.Option(1, "--workers", "-w", help="Worker processes."),
+    obs_type: str = typer.Option("environment_state_agent_pos", "--obs-type", help="Observation type the policy gets."),
+    cameras: Optional[str] = typer.Option(None, "--cameras", help="Cameras of pixel observations (default the task's)."),
+    image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH of pixel observations."),
+    mode: str = typer.Option("random", "--mode", help="Initial states: random or fixed."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Store every rollout (with expert labels) here."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --out store."),
+    video: Optional[Path] = typer.Option(None, "--video", help="All rollouts in one captioned mp4."),
+    video_camera: Optional[str] = typer.Option(None, "--video-camera", help="Camera of the video (default the task's first)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Roll a policy out on unseen seeds: success rate (95 % Wilson interval), return, reward stages."""
+    from datagen.pipeline.config import GenerationConfig
+    from datagen.pipeline.factory import store_attrs, validate_config
+    from datagen.pipeline.workers import check_workers
+    from datagen.store.format import EpisodeStore
+    from datagen.tools.evaluate import EVAL_BASE_SEED, EvalConfig, evaluate
+    from datagen.tools.policies import load_policy
+    from datagen.tools.rollout_video import RolloutVideo
+    from envs.registry import get_task
+
+    spec = get_task(task)
+    if n < 1:
+        raise ConfigError(f"--n must be at least 1, got {n}")
+    check_workers(workers)
+    base_seed = EVAL_BASE_SEED if seed is None else seed
+    if base_seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {base_seed}")
+    env_kwargs: dict[str, Any] = {"mode": mode}
+    size = parse_image_size(image_size)
+    if size is not None:
+        env_kwargs["image_size"] = list(size)
+    pixels = obs_type.startswith("pixels")
+    config = EvalConfig(
+        task=spec.name, policy=policy, policy_args=parse_options(policy_arg, "--policy-arg"), obs_type=obs_type,
+        cameras=parse_cameras(cameras, spec.default_cameras if pixels else ()), env_kwargs=env_kwargs,
+        record=out is not None, video_camera=(video_camera or spec.default_cameras[0]) if video else None,
+    )
+    generation = GenerationConfig(task=spec.name, env_kwargs=env_kwargs, cameras=config.cameras, base_seed=base_seed)
+    described = validate_config(generation)  # cameras, sizes, mode: refused before anything is written
+    load_policy(policy, spec, config.policy_args)  # an unimportable policy is refused before any output
+    store = None
+    if out is not None:
+        attrs = {**store_attrs(generation, described), "kind": "eval", "policy": policy,
+                 "policy_args": config.policy_args, "obs_type": obs_type, "eval_seeds": [base_seed, base_seed + n - 1]}
+        store = EpisodeStore.create(out, attrs, overwrite=overwrite)
+    writer = RolloutVideo(video, described["fps"]) if video is not None else None
+    progress = Progress(TextColumn(f"[bold]eval {spec.name}[/bold]"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                        TextColumn("success {task.fields[rate]:.0f}%"), TimeElapsedColumn(), TimeRemainingColumn(),
+                        console=err_console)
+    try:
+        with progress:
+            bar = progress.add_task("eval", total=n, rate=0.0)
+
+            def show(outcome, outcomes) -> None:
+                rate = 100 * sum(o.success for o in outcomes) / len(outcomes)
+                progress.update(bar, completed=len(outcomes), rate=rate)
+
+            report = evaluate(config, n, base_seed, workers=workers, store=store, video=writer, on_outcome=show)
+    finally:
+        if writer is not None:
+            writer.close()
+    summary = report.summary()
+    if as_json:
+        print(json.dumps(summary))
+    else:
+        _print_eval(summary)
+    if out is not None:
+        err_console.print(f"stored {n} rollouts in {out} (open them with `datagen view {out} -e K`)")
+
+
+def _print_eval(summary: dict[str, Any]) -> None:
+    low, high = summary["success_ci95"]
+    table = Table(title=f"datagen eval {summary['task']} -- policy {escape(summary['policy'])}", show_header=False)
+    table.add_row("rollouts (seeds)", f"{summary['n']} ({summary['seeds'][0]}..{summary['seeds'][1]})")
+    table.add_row("success", f"{summary['successes']}/{summary['n']} = {100 * summary['success_rate']:.1f} % "
+                             f"(95 % CI {100 * low:.1f}-{100 * high:.1f} %)")
+    table.add_row("return", f"{summary['return_mean']:.2f} +- {summary['return_std']:.2f}")
+    table.add_row("final reward", f"{summary['final_reward_mean']:.2f} +- {summary['final_reward_std']:.2f}")
+    table.add_row("final stage: rollouts", ", ".join(f"{k}: {v}" for k, v in summary["final_stage_counts"].items()))
+    table.add_row("mean length", f"{summary['length_mean']:.1f} steps")
+    out_console.print(table)

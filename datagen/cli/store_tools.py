@@ -1,0 +1,127 @@
+"""Commands over a finished store: ``verify``, ``view``, ``video``, ``render``, ``export``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from datagen.cli import app, err_console, out_console, parse_cameras, parse_image_size
+from datagen.errors import ConfigError
+
+@app.command()
+def verify(
+    path: Path = typer.Argument(..., help="A datagen store."),
+    episode: Optional[list[int]] = typer.Option(None, "--episode", "-e", help="Only these episodes (repeatable)."),
+    images: bool = typer.Option(False, "--images", help="Also re-render and compare the stored frames."),
+) -> None:
+    """Replay every stored episode from its seed and actions; exit 1 on any mismatch."""
+    from datagen.tools.verify import verify_store
+
+    failures = []
+
+    def report(check) -> None:
+        if not check.ok:
+            failures.append(check)
+            err_console.print(f"episode {check.index} (seed {check.seed}): {check.reason}")
+
+    checks = verify_store(path, episode, images=images, on_check=report)
+    out_console.print(f"verified {len(checks) - len(failures)}/{len(checks)} episodes of {path}")
+    if failures:
+        raise typer.Exit(1)
+
+
+@app.command()
+def view(
+    path: Path = typer.Argument(..., help="A datagen store."),
+    episode: Optional[list[int]] = typer.Option(None, "--episode", "-e", help="Episodes to show (repeatable; default the first)."),
+    save: Optional[Path] = typer.Option(None, "--save", help="Write an .rrd file instead of opening a viewer."),
+    serve: bool = typer.Option(False, "--serve", help="Serve the web viewer (for a remote machine); Ctrl-C stops."),
+    images: str = typer.Option("jpeg", "--images", help="How camera frames are logged: jpeg, png or raw."),
+    follow: bool = typer.Option(False, "--follow", "-f", help="Keep logging episodes as a running `datagen run` commits them."),
+) -> None:
+    """Replay episodes in rerun: the 3-D scene from the physics state, cameras, state/action plots."""
+    from datagen.viz.viewer import view_store
+
+    def report(log) -> None:
+        err_console.print(f"episode {log.index}: {log.frames} frames logged in {log.seconds:.2f} s")
+
+    view_store(path, episode, save=save, serve=serve, codec=images, follow=follow, on_episode=report)
+    if save is not None:
+        out_console.print(f"wrote {save} ({save.stat().st_size / 2**20:.1f} MiB); open it with `rerun {save}`")
+
+
+@app.command()
+def video(
+    path: Path = typer.Argument(..., help="A datagen store."),
+    episode: int = typer.Option(0, "--episode", "-e", help="Episode index (negative counts from the end)."),
+    camera: str = typer.Option(..., "--camera", "-c", help="A stored camera (see `datagen info`)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output video, e.g. ep.mp4."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Frame rate (default the store's fps)."),
+) -> None:
+    """Write one camera of one episode to a video file."""
+    from datagen.tools.video import write_video
+
+    frames = write_video(path, episode, camera, out, fps=fps)
+    out_console.print(f"wrote {out}: {frames} frames of {camera}, episode {episode}")
+
+
+@app.command()
+def render(
+    path: Path = typer.Argument(..., help="Source datagen store (left unchanged)."),
+    out: Path = typer.Option(..., "--out", "-o", help="New store with the re-rendered images."),
+    cameras: str = typer.Option(..., "--cameras", help="Comma-separated cameras to render."),
+    image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH (default the source's)."),
+    depth: bool = typer.Option(False, "--depth", help="Also render depth (metres)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output store."),
+) -> None:
+    """Re-render camera streams from the stored physics states (no re-simulation)."""
+    from datagen.tools.render import render_store
+
+    chosen = parse_cameras(cameras, ())
+    if not chosen:
+        raise ConfigError("--cameras must name at least one camera")
+    store = render_store(path, out, chosen, parse_image_size(image_size), depth=depth, overwrite=overwrite,
+                         on_episode=lambda k: err_console.print(f"episode {k} rendered"))
+    out_console.print(f"wrote {out}: {store.n_episodes} episodes, cameras {', '.join(chosen)}")
+
+
+@app.command()
+def export(
+    path: Path = typer.Argument(..., help="A datagen store."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder (a .zarr path for diffusion-policy)."),
+    format: str = typer.Option("hdf5", "--format", help="hdf5 (ACT), lerobot (LeRobotDataset v3.0) or "
+                               "diffusion-policy (zarr v2 ReplayBuffer)."),
+    cameras: Optional[str] = typer.Option(None, "--cameras", help="Cameras to export (default: all stored)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing export of this format."),
+    video_codec: str = typer.Option("av1", "--video-codec", help="lerobot videos: av1 or h264."),
+    images: str = typer.Option("video", "--images", help="lerobot cameras: video (mp4) or image (lossless PNG)."),
+    episode_length: Optional[int] = typer.Option(None, "--episode-length", help="hdf5: pad every episode to "
+                                                 "this many steps (default: the task's max episode steps)."),
+    task_description: Optional[str] = typer.Option(None, "--task-description",
+                                                   help="lerobot: the natural-language task string."),
+) -> None:
+    """Export a store so ACT, LeRobot or Diffusion Policy read it with their own loaders."""
+    from datagen.tools.export import ExportOptions
+    from datagen.tools.export import export as run_export
+
+    chosen = parse_cameras(cameras, ()) if cameras is not None else None
+    options = ExportOptions(cameras=chosen, video_codec=video_codec, images=images,
+                            episode_length=episode_length, task_description=task_description)
+    progress = Progress(TextColumn(f"export {format}"), BarColumn(), TextColumn("{task.completed}/{task.total} frames"),
+                        TimeElapsedColumn(), TimeRemainingColumn(), console=err_console)
+
+    def start(total: int):  # called once the checks passed: errors print without a bar
+        progress.start()
+        bar = progress.add_task("export", total=total)
+        return lambda n: progress.advance(bar, n)
+
+    try:
+        report = run_export(path, out, format, options, overwrite=overwrite, on_start=start)
+    finally:
+        if progress.live.is_started:
+            progress.stop()
+    out_console.print(f"wrote {report.episodes} episodes ({report.frames} frames) to {report.out}: "
+                      f"{report.frames_per_second:.0f} frames/s, {report.bytes_per_frame / 1024:.1f} KiB/frame")
