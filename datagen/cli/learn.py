@@ -103,3 +103,75 @@ def _print_eval(summary: dict[str, Any]) -> None:
     table.add_row("final stage: rollouts", ", ".join(f"{k}: {v}" for k, v in summary["final_stage_counts"].items()))
     table.add_row("mean length", f"{summary['length_mean']:.1f} steps")
     out_console.print(table)
+
+
+@app.command()
+def dagger(
+    task: str = typer.Option(..., "--task", "-t", help="Task name (see `datagen list`)."),
+    policy: str = typer.Option(..., "--policy", "-p", help="Round 0's policy: expert, random, module:factory or file.py:factory."),
+    policy_arg: Optional[list[str]] = typer.Option(None, "--policy-arg", "-a", help="KEY=VALUE for the policy factory (repeatable)."),
+    train: str = typer.Option(..., "--train", help="module:fn or file.py:fn called as fn(store_path) after each round; returns the next policy."),
+    rounds: int = typer.Option(3, "--rounds", "-r", help="DAgger rounds."),
+    episodes: int = typer.Option(10, "--episodes", "-e", help="Rollouts per round."),
+    beta: Optional[str] = typer.Option(None, "--beta", help="Per-round probability of executing the expert, e.g. 1,0.5,0.25 (default halves from 1)."),
+    out: Path = typer.Option(..., "--out", "-o", help="The store every round appends to."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="First seed (default 500000)."),
+    obs_type: str = typer.Option("environment_state_agent_pos", "--obs-type", help="Observation type the policy gets."),
+    cameras: Optional[str] = typer.Option(None, "--cameras", help="Cameras of pixel observations (default the task's)."),
+    image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH of pixel observations."),
+    mode: str = typer.Option("random", "--mode", help="Initial states: random or fixed."),
+    resume: bool = typer.Option(False, "--resume", help="Continue a store after a crash (retrains, then finishes the round)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
+) -> None:
+    """DAgger: roll out, label every visited state with the expert, append, retrain; failures are kept."""
+    from datagen.pipeline.config import GenerationConfig
+    from datagen.pipeline.factory import store_attrs, validate_config
+    from datagen.store.format import EpisodeStore
+    from datagen.tools.dagger import DAGGER_BASE_SEED, call_train_hook, load_train_hook, parse_betas, run_dagger
+    from datagen.tools.evaluate import EvalConfig
+    from datagen.tools.policies import load_policy
+    from envs.registry import get_task
+
+    spec = get_task(task)
+    betas = parse_betas(beta, rounds)
+    if episodes < 1:
+        raise ConfigError(f"--episodes must be at least 1, got {episodes}")
+    base_seed = DAGGER_BASE_SEED if seed is None else seed
+    if base_seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {base_seed}")
+    env_kwargs: dict[str, Any] = {"mode": mode}
+    size = parse_image_size(image_size)
+    if size is not None:
+        env_kwargs["image_size"] = list(size)
+    config = EvalConfig(task=spec.name, policy=policy, policy_args=parse_options(policy_arg, "--policy-arg"),
+                        obs_type=obs_type, env_kwargs=env_kwargs, record=True,
+                        cameras=parse_cameras(cameras, spec.default_cameras if obs_type.startswith("pixels") else ()))
+    hook = load_train_hook(train)
+    first_policy = load_policy(policy, spec, config.policy_args)
+    generation = GenerationConfig(task=spec.name, env_kwargs=env_kwargs, cameras=config.cameras, base_seed=base_seed)
+    attrs = {**store_attrs(generation, validate_config(generation)), "kind": "dagger", "policy": policy,
+             "policy_args": config.policy_args, "train": train, "obs_type": obs_type, "dagger_episodes": episodes}
+    if resume and out.exists():
+        store = EpisodeStore.open(out, mode="r+")
+        for key in ("task", "kind", "base_seed", "dagger_episodes", "cameras"):
+            if store.attrs.get(key) != attrs[key] and not (key == "cameras" and list(attrs[key]) == store.attrs.get(key)):
+                raise ConfigError(f"cannot resume {out}: its {key} is {store.attrs.get(key)!r}, this run asks {attrs[key]!r}")
+    else:
+        store = EpisodeStore.create(out, attrs, overwrite=overwrite)
+
+    def show(round_index: int, outcome) -> None:
+        err_console.print(f"round {round_index}: seed {outcome.seed} {'success' if outcome.success else 'failure'}"
+                          f" ({outcome.length} steps)")
+
+    reports = run_dagger(config, store, episodes, betas, lambda path, r: call_train_hook(hook, train, path, r),
+                         base_seed=base_seed, first_policy=first_policy, on_episode=show)
+    table = Table(title=f"datagen dagger {spec.name} -> {out}")
+    for column in ("round", "success", "95 % CI", "mean return"):
+        table.add_column(column)
+    for report in reports:
+        s = report.summary()
+        low, high = s["success_ci95"]
+        table.add_row(escape(report.policy), f"{s['successes']}/{s['n']}", f"{100 * low:.0f}-{100 * high:.0f} %",
+                      f"{s['return_mean']:.2f}")
+    out_console.print(table)
+    out_console.print(f"{store.n_episodes} episodes ({store.n_steps} labelled steps) in {out}")
