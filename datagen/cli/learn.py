@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Optional
 
@@ -13,6 +14,25 @@ from rich.table import Table
 
 from datagen.cli import app, err_console, out_console, parse_cameras, parse_image_size, parse_options
 from datagen.errors import ConfigError
+
+def _rollout_config(spec, policy: str, policy_arg: Optional[list[str]], obs_type: str, cameras: Optional[str],
+                    image_size: Optional[str], mode: str, seed: Optional[int], default_seed: int, record: bool):
+    """The EvalConfig and first seed that ``eval`` and ``dagger`` build from the same options."""
+    from datagen.tools.evaluate import EvalConfig
+
+    base_seed = default_seed if seed is None else seed
+    if base_seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {base_seed}")
+    env_kwargs: dict[str, Any] = {"mode": mode}
+    size = parse_image_size(image_size)
+    if size is not None:
+        env_kwargs["image_size"] = list(size)
+    default_cameras = spec.default_cameras if obs_type.startswith("pixels") else ()
+    config = EvalConfig(task=spec.name, policy=policy, policy_args=parse_options(policy_arg, "--policy-arg"),
+                        obs_type=obs_type, cameras=parse_cameras(cameras, default_cameras), env_kwargs=env_kwargs,
+                        record=record)
+    return config, base_seed
+
 
 @app.command("eval")
 def eval_policy(
@@ -37,7 +57,7 @@ def eval_policy(
     from datagen.pipeline.factory import store_attrs, validate_config
     from datagen.pipeline.workers import check_workers
     from datagen.store.format import EpisodeStore
-    from datagen.tools.evaluate import EVAL_BASE_SEED, EvalConfig, evaluate
+    from datagen.tools.evaluate import EVAL_BASE_SEED, evaluate
     from datagen.tools.policies import load_policy
     from datagen.tools.rollout_video import RolloutVideo
     from envs.registry import get_task
@@ -46,19 +66,11 @@ def eval_policy(
     if n < 1:
         raise ConfigError(f"--n must be at least 1, got {n}")
     check_workers(workers)
-    base_seed = EVAL_BASE_SEED if seed is None else seed
-    if base_seed < 0:
-        raise ConfigError(f"--seed must be >= 0, got {base_seed}")
-    env_kwargs: dict[str, Any] = {"mode": mode}
-    size = parse_image_size(image_size)
-    if size is not None:
-        env_kwargs["image_size"] = list(size)
-    pixels = obs_type.startswith("pixels")
-    config = EvalConfig(
-        task=spec.name, policy=policy, policy_args=parse_options(policy_arg, "--policy-arg"), obs_type=obs_type,
-        cameras=parse_cameras(cameras, spec.default_cameras if pixels else ()), env_kwargs=env_kwargs,
-        record=out is not None, video_camera=(video_camera or spec.default_cameras[0]) if video else None,
-    )
+    config, base_seed = _rollout_config(spec, policy, policy_arg, obs_type, cameras, image_size, mode, seed,
+                                        EVAL_BASE_SEED, record=out is not None)
+    if video is not None:
+        config = replace(config, video_camera=video_camera or spec.default_cameras[0])
+    env_kwargs = config.env_kwargs
     generation = GenerationConfig(task=spec.name, env_kwargs=env_kwargs, cameras=config.cameras, base_seed=base_seed)
     described = validate_config(generation)  # cameras, sizes, mode: refused before anything is written
     load_policy(policy, spec, config.policy_args)  # an unimportable policy is refused before any output
@@ -128,7 +140,6 @@ def dagger(
     from datagen.pipeline.factory import store_attrs, validate_config
     from datagen.store.format import EpisodeStore
     from datagen.tools.dagger import DAGGER_BASE_SEED, call_train_hook, load_train_hook, parse_betas, run_dagger
-    from datagen.tools.evaluate import EvalConfig
     from datagen.tools.policies import load_policy
     from envs.registry import get_task
 
@@ -136,16 +147,9 @@ def dagger(
     betas = parse_betas(beta, rounds)
     if episodes < 1:
         raise ConfigError(f"--episodes must be at least 1, got {episodes}")
-    base_seed = DAGGER_BASE_SEED if seed is None else seed
-    if base_seed < 0:
-        raise ConfigError(f"--seed must be >= 0, got {base_seed}")
-    env_kwargs: dict[str, Any] = {"mode": mode}
-    size = parse_image_size(image_size)
-    if size is not None:
-        env_kwargs["image_size"] = list(size)
-    config = EvalConfig(task=spec.name, policy=policy, policy_args=parse_options(policy_arg, "--policy-arg"),
-                        obs_type=obs_type, env_kwargs=env_kwargs, record=True,
-                        cameras=parse_cameras(cameras, spec.default_cameras if obs_type.startswith("pixels") else ()))
+    config, base_seed = _rollout_config(spec, policy, policy_arg, obs_type, cameras, image_size, mode, seed,
+                                        DAGGER_BASE_SEED, record=True)
+    env_kwargs = config.env_kwargs
     hook = load_train_hook(train)
     first_policy = load_policy(policy, spec, config.policy_args)
     generation = GenerationConfig(task=spec.name, env_kwargs=env_kwargs, cameras=config.cameras, base_seed=base_seed)
