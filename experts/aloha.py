@@ -292,10 +292,10 @@ class AlohaInsertionExpert(AlohaExpert):
         def socket_grasp(state: AlohaInsertionState) -> SE3:
             return self._pick_pose(state, "left", state.socket, socket_offset, 2)
 
-        def above(side: str, obj: str, offset: np.ndarray) -> Callable[[AlohaInsertionState], SE3]:
-            return lambda state: shifted(
-                self._pick_pose(state, side, getattr(state, obj), offset, 2, along_reach=True), up
-            )
+        def above(
+            side: str, obj: Callable[[AlohaInsertionState], Pose], offset: np.ndarray
+        ) -> Callable[[AlohaInsertionState], SE3]:
+            return lambda state: shifted(self._pick_pose(state, side, obj(state), offset, 2, along_reach=True), up)
 
         def socket_hold(state: AlohaInsertionState) -> SE3:
             goal = SE3.from_rotation_and_translation(SO3.identity(), SOCKET_HOLD)
@@ -318,7 +318,7 @@ class AlohaInsertionExpert(AlohaExpert):
             return self.scripts["left"].phase == "hold" and held
 
         right = [
-            phase("approach", 1.4, above("right", "peg", peg_offset), 1.0),
+            phase("approach", 1.4, above("right", lambda s: s.peg, peg_offset), 1.0),
             phase("descend", 0.8, peg_grasp, 1.0),
             phase("close", 0.5, peg_grasp, 0.0),
             phase("lift", 1.3, peg_standby, 0.0, until=socket_ready),
@@ -327,7 +327,7 @@ class AlohaInsertionExpert(AlohaExpert):
             phase("hold", 10.0, peg_at(INSERT_TIP_X_M), 0.0),
         ]
         left = [
-            phase("approach", 1.4, above("left", "socket", socket_offset), 1.0),
+            phase("approach", 1.4, above("left", lambda s: s.socket, socket_offset), 1.0),
             phase("descend", 0.8, socket_grasp, 1.0),
             phase("close", 0.5, socket_grasp, 0.0),
             phase("lift", 1.3, socket_hold, 0.0),

@@ -47,8 +47,6 @@ IK_ITERATIONS = 20
 #: when they are this far from it (rad), e.g. when the expert labels another policy's rollout.
 RESYNC_RAD = 0.3
 TOP_DOWN = SO3.from_matrix(np.diag([1.0, -1.0, -1.0]))  # tool z down, tool x = world x (home)
-
-
 OPEN_CMD, CLOSE_CMD = float(GRIPPER_CTRL[OPEN]), float(GRIPPER_CTRL[CLOSE])  # gripper action values
 
 
