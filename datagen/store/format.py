@@ -7,14 +7,38 @@
 
 Data keys (LeRobot names): action, expert_action, observation.state,
 observation.environment_state, observation.images.<cam>, observation.depth.<cam>, reward,
-physics_state. ``meta/episode_ends`` is written last for each episode, so a reader (and
-``--resume``) trusts only rows before its last value; anything past it is a torn write.
-This class is the only code that knows the layout.
+physics_state. This class is the only code that knows the layout.
+
+Commit protocol (crash-consistent; a crash at any point leaves the old or the new episode count):
+
+1. Every file is written by zarr (>= 3.1.3) to a temporary ``*.partial`` name and renamed into
+   place, so each file is whole, old or new. A killed run can leave ``*.partial`` files and rows
+   past the last end ("torn rows"); nobody reads either.
+2. ``add_episode`` appends the data rows, then each meta entry, fsyncs what it wrote
+   (:mod:`datagen.store.durable`), then resizes ``meta/episode_ends`` and writes the new end,
+   and fsyncs again. The end is the commit: until its chunk holds it, the resized array reads
+   a trailing 0 (the fill value).
+3. Readers take the committed count as the longest valid prefix of ``meta/episode_ends``:
+   strictly increasing positive ends, followed by nothing but never-written zeros; they read
+   ``meta/episode_ends`` before any other array, so every meta and data array they look at is at
+   least as long as the prefix needs (a reader drops an episode whose arrays look short rather
+   than fail; a writer calls that corrupt). Rows and entries past the prefix are invisible.
+4. Opening for write (``mode="r+"``) takes an exclusive lock on the store directory, deletes
+   stray ``*.partial`` files and half-built siblings, and trims torn rows: the edge chunk is
+   rewritten with the fill value past the last end, then the arrays shrink (each step keeps
+   every committed row), so the result is byte-identical to a store that was never torn.
+   ``datagen repair`` does only that and reports it.
+5. A new store is built in a hidden sibling directory (``.<name>.creating-<id>``), fsynced, and
+   renamed into place when complete: a run killed while creating leaves no store, and a store
+   with no committed episode is replaced by a plain rerun.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
+import weakref
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -22,7 +46,7 @@ import numpy as np
 import zarr
 
 from datagen.errors import StoreError, StoreExistsError
-
+from datagen.store import durable
 SCHEMA = "mujoco-datagen/1"
 META_FIELDS = {"seed": np.int64, "success": np.bool_, "return": np.float32, "attempt": np.int64}
 CHUNK_BYTES = 4 * 2**20  # time-only chunks of about 4 MB: cheap appends, few chunk files
@@ -82,70 +106,164 @@ def is_store(path: Path) -> bool:
         return False
 
 
+def committed_prefix(ends: np.ndarray) -> int | None:
+    """Committed episodes given ``meta/episode_ends``: its strictly increasing positive prefix,
+    provided nothing but never-written zeros follows it (else None: the array is corrupt)."""
+    ends = np.asarray(ends, dtype=np.int64)
+    bad = np.flatnonzero(np.diff(ends, prepend=0) <= 0)
+    n = int(bad[0]) if bad.size else len(ends)
+    return None if np.any(ends[n:]) else n
+
+
+@dataclass
+class RepairReport:
+    """What opening a store for write cleaned up (nothing of it was committed)."""
+
+    torn_rows: dict[str, int] = field(default_factory=dict)  # data key -> rows past the last end
+    torn_entries: dict[str, int] = field(default_factory=dict)  # meta array -> entries past the last end
+    removed: list[Path] = field(default_factory=list)  # stray *.partial files, half-built siblings
+
+    @property
+    def clean(self) -> bool:
+        """Whether there was nothing to repair."""
+        return not (self.torn_rows or self.torn_entries or self.removed)
+
+
 class EpisodeStore:
     """Append-only episode store; open with :meth:`create` or :meth:`open`."""
 
-    def __init__(self, root: zarr.Group, path: Path) -> None:
+    def __init__(self, root: zarr.Group, path: Path, journal: durable.Journal | None = None) -> None:
         self._root = root
         self.path = path
-        self._ends = [int(v) for v in root["meta/episode_ends"][:]]
+        self._journal = journal  # set when writable: what to fsync at the next barrier
+        self._torn = False  # a failed add_episode may have left rows past the last end
+        self._release = lambda: None
+        self.repair_report = RepairReport()
+        self._ends = self._committed_ends(strict=journal is not None)
 
     # ------------------------------------------------------------ opening
     @classmethod
     def create(cls, path: Path, attrs: dict[str, Any], zarr_format: int = 3, overwrite: bool = False) -> "EpisodeStore":
-        """New empty store at ``path``; ``overwrite`` replaces an existing *datagen* store only."""
+        """New empty store at ``path``, built aside and renamed into place; ``overwrite`` replaces
+        an existing *datagen* store only (one with no committed episode is replaced anyway)."""
         path = Path(path)
-        if path.exists():
-            if not overwrite:
-                raise StoreExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
+        replace = path.exists()
+        if replace:
             if not is_store(path):
+                if not overwrite:
+                    raise StoreExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
                 raise StoreError(f"{path} exists and is not a mujoco-datagen store; refusing to overwrite it")
-            shutil.rmtree(path)
+            if not overwrite and cls.open(path).n_episodes:
+                raise StoreExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
+            if durable.is_locked(path):
+                raise StoreError(f"{path} is being written by another process")
         try:
-            root = zarr.open_group(str(path), mode="w-", zarr_format=zarr_format)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            durable.remove_stale_siblings(path)
+            built = durable.sibling(path, durable.CREATING_TAG)
+            built.mkdir()
         except OSError as exc:
             raise StoreError(f"cannot create store at {path}: {exc.strerror or exc}") from None
-        root.attrs.update({"schema": SCHEMA, **attrs})
+        lock = durable.lock_writer(built)  # the same directory, hence the same lock, once renamed
+        try:
+            cls._build(built, attrs, zarr_format)
+            durable.publish(built, path, replace)
+            return cls._open(path, "r+", lock)
+        except Exception:  # a kill leaves the hidden sibling, which the next create removes
+            os.close(lock)
+            shutil.rmtree(built, ignore_errors=True)
+            raise
+
+    @staticmethod
+    def _build(path: Path, attrs: dict[str, Any], zarr_format: int) -> None:
+        root = zarr.open_group(str(path), mode="w-", zarr_format=zarr_format, attributes={"schema": SCHEMA, **attrs})
         root.create_group("data")
         meta = root.create_group("meta")
         for name, dtype in {"ends": np.int64, **META_FIELDS}.items():
             meta.create_array(f"episode_{name}", shape=(0,), chunks=(4096,), dtype=dtype,
                               compressors=_compressor(zarr_format, name))
-        return cls(root, path)
 
     @classmethod
     def open(cls, path: Path, mode: str = "r") -> "EpisodeStore":
-        """Open an existing store (``mode`` "r" or "r+"); raises :class:`StoreError` if it isn't one."""
+        """Open an existing store (``mode`` "r" or "r+"); raises :class:`StoreError` if it isn't one.
+
+        "r+" takes the writer lock and repairs the store (see :attr:`repair_report`)."""
         path = Path(path)
+        if mode not in ("r", "r+"):
+            raise ValueError(f"mode must be 'r' or 'r+', got {mode!r}")
         if not path.exists():
             raise StoreError(f"{path} does not exist")
+        lock = durable.lock_writer(path) if mode == "r+" else None
         try:
-            root = zarr.open_group(str(path), mode=mode)
+            return cls._open(path, mode, lock)
+        except BaseException:
+            if lock is not None:
+                os.close(lock)
+            raise
+
+    @classmethod
+    def _open(cls, path: Path, mode: str, lock: int | None) -> "EpisodeStore":
+        journal = durable.Journal() if mode == "r+" else None
+        try:
+            location = durable.TrackingStore(path, journal=journal) if journal is not None else str(path)
+            root = zarr.open_group(location, mode=mode)
             schema = root.attrs.get("schema")
         except Exception as exc:
             raise StoreError(f"{path} is not a zarr store ({type(exc).__name__}: {exc})") from None
         if schema != SCHEMA:
             raise StoreError(f"{path} is not a mujoco-datagen store (schema {schema!r}, expected {SCHEMA!r})")
         try:
-            store = cls(root, path)
-            store._check_consistent()
+            store = cls(root, path, journal)
+            if journal is not None:
+                store.repair_report = store._repair()
         except StoreError:
             raise
         except Exception as exc:
             raise StoreError(f"{path} is corrupt ({type(exc).__name__}: {exc})") from None
+        if lock is not None:
+            store._release = weakref.finalize(store, os.close, lock)
         return store
 
-    def _check_consistent(self) -> None:
-        ends = np.asarray(self._ends)
-        if ends.size and (ends[0] <= 0 or np.any(np.diff(ends) <= 0)):
-            raise StoreError(f"{self.path} is corrupt: meta/episode_ends is not strictly increasing")
-        last = self.n_steps
-        for key in self.data_keys():
-            if self._root[f"data/{key}"].shape[0] < last:
-                raise StoreError(f"{self.path} is corrupt: data/{key} is shorter than meta/episode_ends")
+    def close(self) -> None:
+        """Release the writer lock (also done when the store is garbage-collected)."""
+        self._release()
+
+    def __enter__(self) -> "EpisodeStore":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _committed_ends(self, strict: bool) -> list[int]:
+        # meta/episode_ends first: every array it commits was grown before it was written.
+        ends = np.asarray(self._root["meta/episode_ends"][:], dtype=np.int64)
+        n = committed_prefix(ends)
+        if n is None:
+            raise StoreError(f"{self.path} is corrupt: meta/episode_ends has values after a non-increasing end")
+        ends, full = ends[:n], n
         for name in META_FIELDS:
-            if self._root[f"meta/episode_{name}"].shape[0] < self.n_episodes:
-                raise StoreError(f"{self.path} is corrupt: meta/episode_{name} is shorter than meta/episode_ends")
+            n = min(n, self._root[f"meta/episode_{name}"].shape[0])
+        for key in self.data_keys():
+            rows = self._root[f"data/{key}"].shape[0]
+            while n and rows < ends[n - 1]:
+                n -= 1
+        if strict and n < full:
+            raise StoreError(f"{self.path} is corrupt: meta or data arrays are shorter than meta/episode_ends")
+        return [int(v) for v in ends[:n]]
+
+    def _repair(self) -> RepairReport:
+        """Delete stray temporary files and trim torn rows and entries (writers only)."""
+        report = RepairReport(removed=durable.remove_partials(self.path) + durable.remove_stale_siblings(self.path))
+        for key in self.data_keys():
+            array = self._root[f"data/{key}"].with_config({"write_empty_chunks": True})  # as add_episode
+            if torn := _trim(array, self.n_steps):
+                report.torn_rows[key] = torn
+        for name in ("ends", *META_FIELDS):
+            if torn := _trim(self._root[f"meta/episode_{name}"], self.n_episodes):
+                report.torn_entries[f"episode_{name}"] = torn
+        self._sync()
+        self._torn = False
+        return report
 
     # ----------------------------------------------------------- reading
     @property
@@ -209,29 +327,35 @@ class EpisodeStore:
 
     # ----------------------------------------------------------- writing
     def add_episode(self, data: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-        """Append one episode; ``meta/episode_ends`` is written last (the commit point)."""
+        """Append one episode: data rows, meta entries, fsync, then ``meta/episode_ends`` (the commit)."""
         lengths = {key: len(value) for key, value in data.items()}
         length = next(iter(lengths.values()), 0)
         if length == 0 or any(n != length for n in lengths.values()):
             raise ValueError(f"episode arrays must share one non-zero length, got {lengths}")
         if set(meta) != set(META_FIELDS):
             raise ValueError(f"episode meta must have fields {sorted(META_FIELDS)}, got {sorted(meta)}")
+        if self._torn:
+            self._repair()
+        self._torn = True  # until the commit is durable
         start, end = self.n_steps, self.n_steps + length
         for key, value in data.items():
             # Every chunk we write holds data: skipping zarr's "is it all fill value?" scan saves
             # 1.6 ms per 480x640 frame (2.9 -> 1.3 ms with lz4, measured). A runtime setting.
             array = self._data_array(key, np.asarray(value)).with_config({"write_empty_chunks": True})
-            array.resize((end, *array.shape[1:]))  # also drops rows of a torn earlier write
+            array.resize((end, *array.shape[1:]))
             array[start:end] = value
         n = self.n_episodes
         for name, value in meta.items():
             array = self._root[f"meta/episode_{name}"]
             array.resize((n + 1,))
             array[n] = value
+        self._sync()  # the rows and entries are on disk before the end that commits them
         ends = self._root["meta/episode_ends"]
-        ends.resize((n + 1,))
-        ends[n] = end
+        ends.resize((n + 1,))  # a reader now sees a trailing 0: still n episodes
+        ends[n] = end  # committed
+        self._sync()
         self._ends.append(end)
+        self._torn = False
 
     def _data_array(self, key: str, value: np.ndarray) -> zarr.Array:
         group = self._root["data"]
@@ -249,9 +373,32 @@ class EpisodeStore:
         )
 
     def update_attrs(self, attrs: dict[str, Any]) -> None:
-        """Merge ``attrs`` into the root attributes."""
+        """Merge ``attrs`` into the root attributes (one atomic rewrite of the root metadata)."""
         self._root.attrs.update(attrs)
+        self._sync()
+
+    def _sync(self) -> None:
+        if self._journal is not None:
+            self._journal.sync()
 
     def size_bytes(self) -> int:
         """Bytes on disk."""
         return sum(p.stat().st_size for p in self.path.rglob("*") if p.is_file())
+
+
+def _trim(array: zarr.Array, length: int) -> int:
+    """Shrink ``array`` to ``length`` rows as if the rows past it had never been written.
+
+    The chunk holding row ``length - 1`` is rewritten first with the fill value after it (one
+    atomic file replacement that keeps every row before ``length``), then the array shrinks,
+    which deletes the chunks past it. Returns the rows removed."""
+    rows = array.shape[0]
+    if rows <= length:
+        return 0
+    boundary = -(-length // array.chunks[0]) * array.chunks[0]
+    if boundary > length:
+        if rows < boundary:
+            array.resize((boundary, *array.shape[1:]))
+        array[length:boundary] = array.fill_value if array.fill_value is not None else 0
+    array.resize((length, *array.shape[1:]))
+    return rows - length

@@ -1,0 +1,236 @@
+"""Crash consistency of the store, SQLite crash-test style.
+
+A fault is injected at the k-th file operation (zarr's ``_put``, ``LocalStore.delete``, our
+``os.rename``) for every k of a commit and of a store creation: the process "dies" there (every
+later operation fails, nothing cleans up, its locks go), optionally leaving a truncated
+temporary file. Then the store must open with every previously committed episode intact, and
+resuming must end byte-identical to a run that was never interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import threading
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zarr.storage._local as zarr_local
+
+from conftest import tree_digest
+from datagen.store.format import EpisodeStore
+
+ATTRS = {"task": "synthetic", "fps": 10, "cameras": ["c"], "created": "fixed"}
+LENGTHS = (150, 90, 130, 60)  # 113 image rows per chunk: commits straddle chunk boundaries
+
+
+class Crash(BaseException):
+    """The simulated death of the writing process (a BaseException: no ``except Exception`` runs)."""
+
+
+def episode(index: int) -> tuple[dict[str, np.ndarray], dict]:
+    rng = np.random.default_rng(index)
+    n = LENGTHS[index]
+    data = {
+        "action": rng.normal(size=(n, 3)).astype(np.float32),
+        "observation.images.c": rng.integers(0, 40, size=(n, 96, 128, 3), dtype=np.uint8),
+        "physics_state": rng.normal(size=(n, 7)),
+    }
+    return data, {"seed": index, "success": True, "return": float(index), "attempt": 2 * index}
+
+
+class Faults:
+    """Counts file operations; the ``at``-th and every later one raises :class:`Crash`."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch, at: int | None = None, truncate: bool = False) -> None:
+        self.ops, self.at, self.truncate, self.dead = 0, at, truncate, False
+        self._lock = threading.Lock()
+        put, delete, rename = zarr_local._put, zarr_local.LocalStore.delete, os.rename
+
+        def faulty_put(path, value, exclusive=False):
+            self._step(path, value)
+            return put(path, value, exclusive=exclusive)
+
+        async def faulty_delete(store, key):
+            self._step()
+            return await delete(store, key)
+
+        def faulty_rename(src, dst, *args, **kwargs):
+            self._step()
+            return rename(src, dst, *args, **kwargs)
+
+        monkeypatch.setattr(zarr_local, "_put", faulty_put)
+        monkeypatch.setattr(zarr_local.LocalStore, "delete", faulty_delete)
+        monkeypatch.setattr(os, "rename", faulty_rename)
+
+    def _step(self, path: Path | None = None, value=None) -> None:
+        with self._lock:
+            if self.dead:
+                raise Crash("already dead")
+            self.ops += 1
+            if self.ops != self.at:
+                return
+            self.dead = True
+        if self.truncate and path is not None:  # killed halfway through writing the temporary file
+            path.parent.mkdir(parents=True, exist_ok=True)
+            blob = bytes(value.as_buffer_like())
+            path.with_suffix(f".{uuid.uuid4().hex}.partial").write_bytes(blob[: len(blob) // 2])
+        raise Crash(f"operation {self.ops}")
+
+
+def die(under: Path) -> None:
+    """What the kernel does when the process dies: close its files (and so its locks) under ``under``."""
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith(str(under)):
+            os.close(int(fd))
+
+
+def write(path: Path, episodes: range, create: bool = False) -> None:
+    store = EpisodeStore.create(path, ATTRS) if create else EpisodeStore.open(path, "r+")
+    with store:
+        for index in episodes:
+            store.add_episode(*episode(index))
+
+
+def assert_intact(path: Path, at_least: int) -> int:
+    """The store opens, holds ``at_least`` committed episodes or one more, each exactly as written."""
+    store = EpisodeStore.open(path)
+    assert store.n_episodes in (at_least, at_least + 1)
+    for index in range(store.n_episodes):
+        data, meta = episode(index)
+        got = store.get_episode(index)
+        for key, value in data.items():
+            np.testing.assert_array_equal(got[key], value, err_msg=key)
+        assert store.episode_meta("attempt")[index] == meta["attempt"]
+    return store.n_episodes
+
+
+def assert_clean_and_identical(path: Path, reference: Path) -> None:
+    assert tree_digest(path) == tree_digest(reference)
+    siblings = [p.name for p in path.parent.iterdir() if p.name != path.name]
+    assert not siblings, siblings
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("reference") / "s.zarr"
+    write(path, range(len(LENGTHS)), create=True)
+    return path
+
+
+@pytest.fixture(scope="module")
+def two_episodes(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("template") / "s.zarr"
+    write(path, range(2), create=True)
+    return path
+
+
+def crash_points(monkeypatch, run, truncate: bool):
+    """Yield k for every k at which ``run()`` crashes; stop at the first k it survives."""
+    for k in range(1, 1000):
+        with monkeypatch.context() as patch:
+            faults = Faults(patch, at=k, truncate=truncate)
+            try:
+                run(k)
+            except Crash:
+                pass
+            else:
+                assert faults.ops == k - 1, "survived without reaching the injection point"
+                return
+        yield k
+    raise AssertionError("more than 999 file operations")
+
+
+@pytest.mark.parametrize("truncate", [False, True], ids=["crash", "truncated-temp-file"])
+def test_a_crash_inside_a_commit_keeps_every_committed_episode(two_episodes, reference, tmp_path, monkeypatch,
+                                                               truncate):
+    def run(k: int) -> None:
+        path = tmp_path / f"k{k}" / "s.zarr"
+        shutil.copytree(two_episodes, path)
+        write(path, range(2, 4))  # dies at operation k, inside the third or the fourth commit
+
+    points = list(crash_points(monkeypatch, run, truncate))
+    assert len(points) >= 30  # two commits of 3 data arrays straddling chunks, 4 meta arrays, the end
+    for k in points:
+        path = tmp_path / f"k{k}" / "s.zarr"
+        die(path.parent)
+        committed = assert_intact(path, at_least=2)
+        assert committed in (2, 3)
+        write(path, range(committed, 4))  # resume
+        assert_intact(path, at_least=4)
+        assert_clean_and_identical(path, reference)
+        shutil.rmtree(path.parent)
+
+
+@pytest.mark.parametrize("truncate", [False, True], ids=["crash", "truncated-temp-file"])
+def test_a_crash_while_creating_leaves_no_store_or_an_empty_one(reference, tmp_path, monkeypatch, truncate):
+    def run(k: int) -> None:
+        path = tmp_path / f"k{k}" / "s.zarr"
+        path.parent.mkdir()
+        EpisodeStore.create(path, ATTRS).close()
+
+    points = list(crash_points(monkeypatch, run, truncate))
+    assert len(points) >= 15  # root and group metadata, five meta arrays, the rename into place
+    for k in points:
+        path = tmp_path / f"k{k}" / "s.zarr"
+        die(path.parent)
+        if path.exists():  # only ever a complete, empty store
+            assert EpisodeStore.open(path).n_episodes == 0
+        write(path, range(4), create=True)  # a plain rerun, no --resume or --overwrite
+        assert_clean_and_identical(path, reference)
+        shutil.rmtree(path.parent)
+
+
+def test_readers_ignore_a_trailing_uncommitted_end(two_episodes, tmp_path):
+    path = tmp_path / "s.zarr"
+    shutil.copytree(two_episodes, path)
+    ends = zarr_open_array(path / "meta" / "episode_ends")
+    ends.resize((3,))  # the crash window of the old protocol: resized, value not yet written
+    assert EpisodeStore.open(path).n_episodes == 2
+    ends[2] = 5  # a real non-increasing end in the middle is corruption, not a torn commit
+    ends.resize((4,))
+    ends[3] = 10_000
+    from datagen.errors import StoreError
+
+    with pytest.raises(StoreError, match="corrupt"):
+        EpisodeStore.open(path)
+
+
+def zarr_open_array(path: Path):
+    import zarr
+
+    return zarr.open_array(str(path), mode="r+")
+
+
+def test_open_for_write_removes_partials_and_torn_rows_and_reports_them(two_episodes, reference, tmp_path):
+    path = tmp_path / "s.zarr"
+    shutil.copytree(two_episodes, path)
+    (path / "data" / "action" / "zarr.0123abcd.partial").write_bytes(b"{")
+    images = zarr_open_array(path / "data" / "observation.images.c")
+    images.resize((300, *images.shape[1:]))
+    images[240:300] = 7  # torn rows of a third episode that never committed
+    with EpisodeStore.open(path, "r+") as store:
+        report = store.repair_report
+        assert report.torn_rows == {"observation.images.c": 60}
+        assert [p.name for p in report.removed] == ["zarr.0123abcd.partial"]
+        assert all(store.array(key).shape[0] == store.n_steps for key in store.data_keys())
+    write(path, range(2, 4))
+    assert_clean_and_identical(path, reference)
+
+
+def test_a_second_writer_is_refused(two_episodes, tmp_path):
+    from datagen.errors import StoreError
+
+    path = tmp_path / "s.zarr"
+    shutil.copytree(two_episodes, path)
+    with EpisodeStore.open(path, "r+"):
+        with pytest.raises(StoreError, match="another process"):
+            EpisodeStore.open(path, "r+")
+        assert EpisodeStore.open(path).n_episodes == 2  # readers are never blocked
+    EpisodeStore.open(path, "r+").close()
