@@ -31,6 +31,15 @@ LEARNERS = Path(__file__).parent / "learners"
 LEROBOT_PYTHON = Path("/tmp/lerobot-venv/bin/python")
 DP_PYTHON = Path("/tmp/dp-venv/bin/python")
 DP_SRC = Path(os.environ.get("DP_SRC", "/tmp/dp-src"))
+#: A python with torch, h5py and IPython (lerobot's venv plus `pip install h5py ipython` will do) and tonyzhaozh/act.
+ACT_PYTHON = Path(os.environ.get("ACT_PYTHON", "/tmp/lerobot-venv/bin/python"))
+ACT_SRC = Path(os.environ.get("ACT_SRC", "/tmp/act-src"))
+
+
+def _act_available() -> bool:
+    if not (ACT_PYTHON.exists() and (ACT_SRC / "utils.py").exists()):
+        return False
+    return subprocess.run([str(ACT_PYTHON), "-c", "import torch, h5py, IPython"], capture_output=True).returncode == 0
 
 
 @pytest.fixture(scope="module")
@@ -92,6 +101,19 @@ def test_hdf5_pads_unequal_episodes_to_the_task_length(peg, tmp_path):
         qpos.append(q)
         actions.append(a)
     assert np.stack(qpos).shape == (2, 100, 3) and np.stack(actions).shape == (2, 100, 3)
+
+
+@pytest.mark.skipif(not _act_available(), reason="no python with torch/h5py/IPython at ACT_PYTHON or no ACT_SRC")
+def test_act_get_norm_stats_and_episodic_dataset_read_the_export(peg, tmp_path):
+    export(peg, tmp_path / "act", "hdf5")
+    result = subprocess.run([str(ACT_PYTHON), "-W", "ignore", str(LEARNERS / "act_norm_stats.py"), str(ACT_SRC),
+                             str(tmp_path / "act"), "2", "front", "tool"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    facts = json.loads(result.stdout.strip().splitlines()[-1])
+    assert facts["stats"]["action_mean"] == [3] and facts["stats"]["example_qpos"] == [100, 3]
+    assert facts["sample"]["image"] == [2, 3, 60, 80] and facts["sample"]["action"] == [100, 3]
+    actions = np.concatenate([h5py.File(tmp_path / "act" / f"episode_{k}.hdf5", "r")["action"][:] for k in (0, 1)])
+    np.testing.assert_allclose(facts["action_mean"], actions.mean(0), rtol=1e-5)
 
 
 def test_hdf5_episode_length_option(peg, tmp_path):
