@@ -29,6 +29,8 @@ else:  # pragma: no cover - Python 3.10
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("assets", "envs", "experts", "datagen")
+#: Extras that exist for the reference learners in bench/ (torch), never imported by the packages.
+BENCH_EXTRAS = ("learn",)
 #: The dev extra's own tools: run by the developer, imported by no module of ours.
 DEV_TOOLS = {"pytest", "pytest-xdist"}
 #: Modules that exist to serve one extra and may import it at their top (path pattern -> extra);
@@ -124,8 +126,12 @@ def test_every_imported_module_is_declared(declared, package_imports) -> None:
 
 def test_every_declared_dependency_is_imported(declared, package_imports) -> None:
     imported = set().union(*(distributions(i.module) for i in package_imports))
-    unused = sorted(set().union(*declared.values()) - imported - DEV_TOOLS)
+    bench_only = set().union(*(declared.get(extra, set()) for extra in BENCH_EXTRAS))
+    unused = sorted(set().union(*declared.values()) - imported - DEV_TOOLS - bench_only)
     assert not unused, f"declared in pyproject.toml but imported by no module of {PACKAGES}: {unused}"
+    bench = third_party_imports(list((REPO / "bench").rglob("*.py")), set(PACKAGES))
+    bench_imported = set().union(*(distributions(i.module) for i in bench))
+    assert not bench_only - bench_imported, f"bench extras imported by no bench script: {bench_only - bench_imported}"
 
 
 def test_extras_are_imported_at_module_top_only_by_their_own_modules(declared, package_imports) -> None:

@@ -1,0 +1,150 @@
+"""BC alone vs DAgger on the peg stage with the same number of labelled samples (a small state MLP).
+
+    python bench/dagger_peg_stage.py --episodes 5 --rounds 4 --eval 50
+
+1. ``datagen dagger``: round 0 executes the expert (beta 1), later rounds the learner mixed with the
+   expert (beta halves), every visited state labelled by the expert; the hook below retrains on the
+   whole store after each round.
+2. ``datagen run``: expert demos until BC has at least as many labelled steps as the DAgger store.
+3. The same learner trained on each store, rolled out by ``datagen eval`` on the same 50 unseen seeds.
+
+The learner: an MLP (2 x 128, ReLU) from ``agent_pos`` + ``environment_state`` (stage and hole
+positions, normalised) to three 3-class heads, one per axis, trained on ``expert_action``.
+Needs torch (``pip install -e '.[learn]'``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from datagen.store import EpisodeStore
+
+HIDDEN = 128
+EPOCHS = 400
+LEARNING_RATE = 3e-3
+BATCH = 256
+CLI = [sys.executable, "-m", "datagen"]
+HERE = Path(__file__).resolve()
+
+
+class AxisClassifier(nn.Module):
+    """Observation -> logits of the three per-axis move classes, (B, 3, 3)."""
+
+    def __init__(self, mean: np.ndarray, std: np.ndarray) -> None:
+        super().__init__()
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32))
+        self.net = nn.Sequential(nn.Linear(len(mean), HIDDEN), nn.ReLU(), nn.Linear(HIDDEN, HIDDEN), nn.ReLU(),
+                                 nn.Linear(HIDDEN, 9))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net((x - self.mean) / self.std).view(-1, 3, 3)
+
+
+def load_samples(store_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(observations, expert labels) of every committed step."""
+    store = EpisodeStore.open(Path(store_path))
+    rows = slice(0, store.n_steps)
+    obs = np.concatenate([store.array("observation.state")[rows], store.array("observation.environment_state")[rows]],
+                         axis=1)
+    return obs.astype(np.float32), store.array("expert_action")[rows].astype(np.int64)
+
+
+def train(store_path: str | Path, seed: int = 0) -> AxisClassifier:
+    """Fit the classifier to every labelled step of a store (deterministic for a seed)."""
+    torch.manual_seed(seed)
+    torch.set_num_threads(1)
+    obs, labels = load_samples(store_path)
+    model = AxisClassifier(obs.mean(0), obs.std(0) + 1e-6)
+    optimiser = torch.optim.Adam(model.parameters(), lr=LEARNING_RATE)
+    x, y = torch.as_tensor(obs), torch.as_tensor(labels)
+    generator = torch.Generator().manual_seed(seed)
+    for _ in range(EPOCHS):
+        for batch in torch.randperm(len(x), generator=generator).split(BATCH):
+            loss = nn.functional.cross_entropy(model(x[batch]).reshape(-1, 3), y[batch].reshape(-1))
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+    return model.eval()
+
+
+class MLPPolicy:
+    """``datagen eval`` policy: per-axis argmax of the classifier."""
+
+    def __init__(self, model: AxisClassifier) -> None:
+        self.model = model
+
+    def reset(self, env, seed=None) -> None:
+        pass
+
+    @torch.no_grad()
+    def act(self, obs) -> np.ndarray:
+        x = torch.as_tensor(np.concatenate([obs["agent_pos"], obs["environment_state"]])[None], dtype=torch.float32)
+        return self.model(x).argmax(-1)[0].numpy().astype(np.int64)
+
+
+def train_hook(store_path: str) -> MLPPolicy:
+    """``datagen dagger --train`` hook: retrain on the whole store."""
+    return MLPPolicy(train(store_path))
+
+
+def load(checkpoint: str) -> MLPPolicy:
+    """``datagen eval --policy`` factory: a saved classifier."""
+    state = torch.load(checkpoint)
+    model = AxisClassifier(state["mean"].numpy(), state["std"].numpy())
+    model.load_state_dict(state)
+    return MLPPolicy(model.eval())
+
+
+def evaluate(store: Path, checkpoint: Path, n: int) -> dict:
+    torch.save(train(store).state_dict(), checkpoint)
+    out = subprocess.run([*CLI, "eval", "-t", "peg_stage", "--policy", f"{HERE}:load", "--policy-arg",
+                          f"checkpoint={json.dumps(str(checkpoint))}", "--n", str(n), "--json"],
+                         check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--episodes", type=int, default=5, help="rollouts per DAgger round")
+    parser.add_argument("--rounds", type=int, default=4, help="rounds, round 0 being the expert's")
+    parser.add_argument("--eval", type=int, default=50, help="unseen evaluation seeds")
+    parser.add_argument("--dir", type=Path, default=None)
+    args = parser.parse_args()
+    work = args.dir or Path(tempfile.mkdtemp(prefix="dagger-peg-"))
+    work.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    subprocess.run([*CLI, "dagger", "-t", "peg_stage", "--policy", "random", "--train", f"{HERE}:train_hook",
+                    "--rounds", str(args.rounds), "--episodes", str(args.episodes), "-o", str(work / "dagger.zarr"),
+                    "--overwrite"], check=True, capture_output=True)
+    dagger_steps = EpisodeStore.open(work / "dagger.zarr").n_steps
+    n_bc = args.episodes
+    while True:  # grow the BC store until it has as many labelled steps as the DAgger one
+        subprocess.run([*CLI, "run", "-t", "peg_stage", "--n", str(n_bc), "--cameras", "none", "-o",
+                        str(work / "bc.zarr"), "--resume"], check=True, capture_output=True)
+        bc = EpisodeStore.open(work / "bc.zarr")
+        if bc.n_steps >= dagger_steps:
+            break
+        n_bc += max(1, int(np.ceil((dagger_steps - bc.n_steps) / bc.episode_lengths().mean())))
+    rows = {"BC": (work / "bc.zarr", bc.n_episodes, bc.n_steps),
+            f"DAgger ({args.rounds - 1} rounds after BC)": (work / "dagger.zarr", args.rounds * args.episodes, dagger_steps)}
+    print(f"{'data':32s} {'episodes':>8s} {'labelled steps':>14s} {'success':>9s} {'95 % CI':>12s}")
+    for name, (store, episodes, steps) in rows.items():
+        s = evaluate(store, work / f"{store.stem}.pt", args.eval)
+        low, high = s["success_ci95"]
+        print(f"{name:32s} {episodes:8d} {steps:14d} {s['successes']:4d}/{s['n']:<4d} {100 * low:5.1f}-{100 * high:5.1f} %")
+    print(f"({time.perf_counter() - start:.0f} s in all, data in {work})")
+
+
+if __name__ == "__main__":
+    main()
