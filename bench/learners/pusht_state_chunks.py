@@ -11,14 +11,13 @@ environment_state_agent_pos`` gives (``agent_pos``, ``environment_state``).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from state_chunks import ChunkPolicy, Config, train as train_core  # noqa: E402
+from state_chunks import ChunkPolicy, Config, cli, train as train_core  # noqa: E402
 
 
 class PushTChunkPolicy(ChunkPolicy):
@@ -38,23 +37,7 @@ def train(data: str, out: str, **overrides) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    t = sub.add_parser("train")
-    t.add_argument("--data", default="data/pusht.zarr")
-    t.add_argument("--out", default="data/pusht_chunks.pt")
-    defaults = Config()
-    for name in ("n_obs_steps", "horizon", "n_action_steps", "hidden", "depth", "epochs", "batch_size", "seed",
-                 "threads"):
-        t.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name))
-    for name in ("dropout", "lr", "weight_decay", "obs_noise", "val_ratio"):
-        t.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(defaults, name))
-    t.add_argument("--loss", default=defaults.loss, choices=["l1", "l2"])
-    t.add_argument("--relative", action="store_true", help="actions relative to the latest agent xy")
-    args = vars(ap.parse_args(argv))
-    cmd, data, out = args.pop("cmd"), args.pop("data"), args.pop("out")
-    if cmd == "train":
-        train(data, out, **args)
+    cli(argv, train, __doc__, "data/pusht.zarr", "data/pusht_chunks.pt")
 
 
 if __name__ == "__main__":

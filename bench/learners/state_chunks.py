@@ -18,6 +18,7 @@ latest ``agent_pos`` (first ``rel_dims`` dimensions only) with their own min / m
 
 from __future__ import annotations
 
+import argparse
 import collections
 import json
 import time
@@ -58,6 +59,12 @@ class Config:
     obs_keys: Sequence[str] = field(default_factory=lambda: list(OBS_KEYS))
     # dims (of the concatenated per-frame observation) that are one-hot classes: not noised
     discrete_obs_dims: Sequence[int] = field(default_factory=list)
+    # "regress": one chunk regressed with ``loss``; "kmeans": classify the chunk among ``n_clusters``
+    # k-means centres of the normalised training chunks + regress its residual (Behavior
+    # Transformer's idea applied to whole chunks): argmax picks one mode instead of averaging them.
+    head: str = "regress"
+    n_clusters: int = 64
+    offset_weight: float = 1.0
 
 
 class Normaliser:
@@ -94,6 +101,53 @@ def mlp(n_in: int, n_out: int, hidden: int, depth: int, dropout: float) -> nn.Mo
         width = hidden
     layers.append(nn.Linear(width, n_out))
     return nn.Sequential(*layers)
+
+
+def kmeans(x: np.ndarray, k: int, iters: int = 30, seed: int = 0) -> np.ndarray:
+    """Plain Lloyd k-means (k-means++ init) on rows of ``x``; returns the (k, D) centres."""
+    rng = np.random.default_rng(seed)
+    centres = [x[rng.integers(len(x))]]
+    d2 = ((x - centres[0]) ** 2).sum(1)
+    for _ in range(1, k):
+        centres.append(x[rng.choice(len(x), p=d2 / d2.sum())])
+        d2 = np.minimum(d2, ((x - centres[-1]) ** 2).sum(1))
+    c = np.stack(centres)
+    for _ in range(iters):
+        label = assign(x, c)
+        for j in range(k):
+            members = x[label == j]
+            if len(members):
+                c[j] = members.mean(0)
+    return c.astype(np.float32)
+
+
+def assign(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Index of the nearest centre for each row."""
+    d = (x ** 2).sum(1)[:, None] - 2 * x @ c.T + (c ** 2).sum(1)[None]
+    return d.argmin(1)
+
+
+class KMeansHead(nn.Module):
+    """Trunk -> class logits over chunk centres + a residual chunk per class."""
+
+    def __init__(self, n_in: int, chunk: int, cfg: "Config") -> None:
+        super().__init__()
+        self.k, self.chunk = cfg.n_clusters, chunk
+        self.net = mlp(n_in, cfg.n_clusters * (1 + chunk), cfg.hidden, cfg.depth, cfg.dropout)
+        self.register_buffer("centres", torch.zeros(cfg.n_clusters, chunk))
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        y = self.net(x)
+        return y[:, : self.k], y[:, self.k:].reshape(-1, self.k, self.chunk)
+
+    def predict(self, x: torch.Tensor) -> torch.Tensor:
+        logits, offsets = self(x)
+        j = logits.argmax(1)
+        return self.centres[j] + offsets[torch.arange(len(x)), j]
+
+
+def build_model(n_in: int, n_out: int, cfg: "Config") -> nn.Module:
+    return KMeansHead(n_in, n_out, cfg) if cfg.head == "kmeans" else mlp(n_in, n_out, cfg.hidden, cfg.depth, cfg.dropout)
 
 
 def load_windows(path: str | Path, cfg: Config, split: str) -> tuple[np.ndarray, np.ndarray, SequenceDataset]:
@@ -143,7 +197,22 @@ def train(data: str, out: str, cfg: Config) -> dict[str, Any]:
     Y = torch.from_numpy(act_n.norm(act).reshape(len(act), -1))
     VX = torch.from_numpy(obs_n.norm(vobs).reshape(len(vobs), -1)) if len(vobs) else None
     VY = torch.from_numpy(act_n.norm(vact).reshape(len(vact), -1)) if len(vobs) else None
-    model = mlp(X.shape[1], Y.shape[1], cfg.hidden, cfg.depth, cfg.dropout)
+    model = build_model(X.shape[1], Y.shape[1], cfg)
+    if cfg.head == "kmeans":
+        tk = time.perf_counter()
+        centres = kmeans(Y.numpy(), cfg.n_clusters, seed=cfg.seed)
+        model.centres.copy_(torch.from_numpy(centres))
+        C = torch.from_numpy(assign(Y.numpy(), centres))
+        VC = torch.from_numpy(assign(VY.numpy(), centres)) if VX is not None else None
+        print(f"k-means: {cfg.n_clusters} chunk centres in {time.perf_counter() - tk:.1f} s; "
+              f"mean residual {(Y - model.centres[C]).abs().mean():.4f}", flush=True)
+
+    def objective(x, y, c):
+        if cfg.head != "kmeans":
+            return lossf(model(x), y)
+        logits, offsets = model(x)
+        residual = offsets[torch.arange(len(x)), c] - (y - model.centres[c])
+        return nn.functional.cross_entropy(logits, c) + cfg.offset_weight * residual.abs().mean()
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = max(1, len(X) // cfg.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=cfg.epochs * steps_per_epoch,
@@ -163,7 +232,7 @@ def train(data: str, out: str, cfg: Config) -> dict[str, Any]:
             x = X[idx]
             if cfg.obs_noise > 0:
                 x = x + cfg.obs_noise * torch.randn(x.shape, generator=g) * noise_mask
-            loss = lossf(model(x), Y[idx])
+            loss = objective(x, Y[idx], C[idx] if cfg.head == "kmeans" else None)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -174,7 +243,9 @@ def train(data: str, out: str, cfg: Config) -> dict[str, Any]:
             if VX is not None:
                 model.eval()
                 with torch.no_grad():
-                    msg += f"  val {lossf(model(VX), VY).item():.4f}"
+                    if cfg.head == "kmeans":
+                        msg += f"  val {objective(VX, VY, VC).item():.4f}"
+                    msg += f"  val chunk L1 {lossf(predict(model, VX), VY).item():.4f}"
             print(msg + f"  ({time.perf_counter() - t1:.0f} s)", flush=True)
     train_s = time.perf_counter() - t1
     Path(out).parent.mkdir(parents=True, exist_ok=True)
@@ -188,6 +259,10 @@ def train(data: str, out: str, cfg: Config) -> dict[str, Any]:
     return summary
 
 
+def predict(model: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    return model.predict(x) if isinstance(model, KMeansHead) else model(x)
+
+
 class ChunkPolicy:
     """Receding-horizon (or temporally ensembled) execution of a trained chunk MLP."""
 
@@ -199,8 +274,7 @@ class ChunkPolicy:
         self.obs_n = Normaliser.from_state(ck["obs_norm"])
         self.act_n = Normaliser.from_state(ck["act_norm"])
         self.act_dim = ck["act_dim"]
-        self.model = mlp(ck["obs_dim"] * self.cfg.n_obs_steps, self.cfg.horizon * self.act_dim,
-                         self.cfg.hidden, self.cfg.depth, self.cfg.dropout)
+        self.model = build_model(ck["obs_dim"] * self.cfg.n_obs_steps, self.cfg.horizon * self.act_dim, self.cfg)
         self.model.load_state_dict(ck["model"])
         self.model.eval()
         self.n_action_steps = int(n_action_steps or self.cfg.n_action_steps)
@@ -219,7 +293,7 @@ class ChunkPolicy:
     def _predict(self) -> np.ndarray:
         x = np.stack(list(self.history))
         with torch.no_grad():
-            y = self.model(torch.from_numpy(self.obs_n.norm(x).reshape(1, -1))).numpy()
+            y = predict(self.model, torch.from_numpy(self.obs_n.norm(x).reshape(1, -1))).numpy()
         chunk = self.act_n.denorm(y.reshape(self.cfg.horizon, self.act_dim))
         if self.cfg.relative:
             chunk[:, :self.cfg.rel_dims] += x[-1, :self.cfg.rel_dims]
@@ -247,3 +321,26 @@ class ChunkPolicy:
 
     def _postprocess(self, action: np.ndarray) -> np.ndarray:
         return action.astype(np.float32)
+
+
+def cli(argv: list[str] | None, train_fn, doc: str, data: str, out: str) -> None:
+    """``train`` subcommand with every ``Config`` field as an option; calls ``train_fn(data, out, **fields)``."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train")
+    t.add_argument("--data", default=data)
+    t.add_argument("--out", default=out)
+    defaults = Config()
+    for name in ("n_obs_steps", "horizon", "n_action_steps", "hidden", "depth", "epochs", "batch_size", "seed",
+                 "threads", "n_clusters"):
+        t.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name))
+    for name in ("dropout", "lr", "weight_decay", "obs_noise", "val_ratio", "offset_weight"):
+        t.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(defaults, name))
+    t.add_argument("--loss", default=defaults.loss, choices=["l1", "l2"])
+    t.add_argument("--head", default=defaults.head, choices=["regress", "kmeans"])
+    t.add_argument("--label-key", default=defaults.label_key, choices=["expert_action", "action"])
+    t.add_argument("--relative", action="store_true", help="actions relative to the latest agent_pos")
+    args = vars(ap.parse_args(argv))
+    cmd, data, out = args.pop("cmd"), args.pop("data"), args.pop("out")
+    if cmd == "train":
+        train_fn(data, out, **args)

@@ -1,0 +1,52 @@
+"""Lite6 grasp (random cube) from state with action chunking.
+
+Inputs per frame: ``observation.state`` = agent_pos (6 joint angles + gripper one-hot open /
+off / close, 9) and ``observation.environment_state`` = cube position + quaternion wxyz (7);
+``datagen eval --obs-type environment_state_agent_pos`` gives the same (``agent_pos``,
+``environment_state``). No images. Output: a chunk of future actions (6 absolute joint targets
++ gripper command); with ``--relative`` the joint targets are predicted relative to the latest
+measured joints. The gripper command is snapped to the expert's two values (open -1 / close +1).
+
+    python bench/learners/lite6_grasp.py train --data data/lite6_grasp.zarr --out data/lite6_chunks.pt --relative
+    datagen eval --task lite6_grasp --policy bench/learners/lite6_grasp.py:load \\
+        --policy-arg checkpoint=data/lite6_chunks.pt --n 50 --json
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from state_chunks import ChunkPolicy, Config, cli, train as train_core  # noqa: E402
+
+GRIPPER_ONE_HOT = (6, 7, 8)  # agent_pos dims: open / off / close
+
+
+class Lite6ChunkPolicy(ChunkPolicy):
+    def _postprocess(self, action: np.ndarray) -> np.ndarray:
+        out = action.astype(np.float32).copy()
+        out[6] = 1.0 if out[6] > 0.0 else -1.0
+        return out
+
+
+def load(checkpoint: str, n_action_steps: int | None = None, ensemble: float | None = None) -> Lite6ChunkPolicy:
+    """Policy factory for ``datagen eval --policy bench/learners/lite6_grasp.py:load``."""
+    return Lite6ChunkPolicy(checkpoint, n_action_steps=n_action_steps, ensemble=ensemble)
+
+
+def train(data: str, out: str, **overrides) -> dict:
+    """Train the Lite6 chunk MLP on a ``datagen run --task lite6_grasp`` store."""
+    overrides.setdefault("discrete_obs_dims", list(GRIPPER_ONE_HOT))
+    cfg = Config(rel_dims=6, **overrides)
+    return train_core(data, out, cfg)
+
+
+def main(argv: list[str] | None = None) -> None:
+    cli(argv, train, __doc__, "data/lite6_grasp.zarr", "data/lite6_chunks.pt")
+
+
+if __name__ == "__main__":
+    main()
