@@ -72,6 +72,7 @@ def run(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
     max_attempts: Optional[int] = typer.Option(None, "--max-attempts", help="Give up after this many attempts (default 10 N + 20)."),
     expert_option: Optional[list[str]] = typer.Option(None, "--expert-option", "-x", help="KEY=VALUE for the expert (repeatable; `datagen list` shows them)."),
+    record_until: Optional[str] = typer.Option(None, "--record-until", help="success (default: stop there) or max-steps (ACT: run on to the step limit, success still required at the end)."),
 ) -> None:
     """Generate N open-loop-verified expert episodes into a zarr store.
 
@@ -103,6 +104,7 @@ def run(
         base_seed=seed if seed is not None else int(stored.get("base_seed", 0)),
         image_codec=image_codec or stored.get("image_codec", "lz4"),
         expert_options={**stored.get("expert_options", {}), **parse_options(expert_option)},
+        record_until=record_until or stored.get("record_until", "success"),
     )
     store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format)
     progress = Progress(

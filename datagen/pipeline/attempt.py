@@ -44,12 +44,13 @@ class AttemptRunner:
         """Roll out, replay open loop, and return the verified episode (or why it failed)."""
         seed = self.config.base_seed + attempt
         t0 = time.perf_counter()
-        rollout = run_expert(self._rollout_env, self._expert, seed, self.config.noise)
+        rollout = run_expert(self._rollout_env, self._expert, seed, self.config.noise, self.config.until_max_steps)
         t1 = time.perf_counter()
         timings = {"rollout_s": t1 - t0}
         if not rollout.success:
             return AttemptResult(attempt, seed, False, "expert did not succeed", len(rollout.actions), timings=timings)
-        replay = replay_actions(self._replay_env, seed, rollout.actions, depth=self.config.depth)
+        replay = replay_actions(self._replay_env, seed, rollout.actions, depth=self.config.depth,
+                                until_max_steps=self.config.until_max_steps)
         timings["replay_s"] = time.perf_counter() - t1
         mismatch = compare_states(rollout.physics_states, replay.physics_states)
         if mismatch is None and not replay.success:

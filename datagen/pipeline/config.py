@@ -26,6 +26,12 @@ class GenerationConfig:
     base_seed: int = 0
     image_codec: str = "lz4"
     expert_options: dict[str, Any] = field(default_factory=dict)
+    record_until: str = "success"  # or "max-steps" (see rollout.RECORD_UNTIL)
+
+    @property
+    def until_max_steps(self) -> bool:
+        """Whether episodes run on to the step limit after success."""
+        return self.record_until == "max-steps"
 
     @property
     def spec(self) -> TaskSpec:

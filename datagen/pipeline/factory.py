@@ -13,6 +13,7 @@ from typing import Any, Callable
 
 from datagen.pipeline.attempt import AttemptResult
 from datagen.pipeline.config import GenerationConfig, recording_env
+from datagen.pipeline.rollout import RECORD_UNTIL
 from datagen.errors import ConfigError, StoreError
 from datagen.store.format import IMAGE_CODECS, EpisodeStore
 from experts import expert_options
@@ -24,7 +25,7 @@ from datagen.pipeline.writer import BackgroundWriter
 MAX_IMAGE_SIDE_PX = 4096
 #: Share of the available memory one worker's per-episode frame buffers may take.
 FRAME_MEMORY_SHARE = 0.5
-RESUME_KEYS = ("task", "env_kwargs", "cameras", "depth", "noise", "base_seed", "expert_options")
+RESUME_KEYS = ("task", "env_kwargs", "cameras", "depth", "noise", "base_seed", "expert_options", "record_until")
 
 
 @dataclass
@@ -58,6 +59,8 @@ def validate_config(config: GenerationConfig) -> dict[str, Any]:
         raise ConfigError(f"--noise must be a finite number >= 0, got {config.noise}")
     if config.base_seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {config.base_seed}")
+    if config.record_until not in RECORD_UNTIL:
+        raise ConfigError(f"--record-until must be one of {', '.join(RECORD_UNTIL)}, got {config.record_until!r}")
     if config.image_codec not in IMAGE_CODECS:
         raise ConfigError(f"--image-codec must be one of {', '.join(IMAGE_CODECS)}, got {config.image_codec!r}")
     expert_options(spec, config.expert_options)  # refuse unknown options before a store exists
@@ -123,6 +126,7 @@ def store_attrs(config: GenerationConfig, described: dict[str, Any]) -> dict[str
         "noise": config.noise,
         "base_seed": config.base_seed,
         "image_codec": config.image_codec,
+        "record_until": config.record_until,
         **described,
         "versions": versions,
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
@@ -146,7 +150,7 @@ def open_output(config: GenerationConfig, out: Path, resume: bool, overwrite: bo
         wanted = store_attrs(config, described)
         for key in RESUME_KEYS:
             # Stores written before expert options existed ran the spec's defaults.
-            stored = store.attrs.get(key, wanted[key] if key == "expert_options" else None)
+            stored = store.attrs.get(key, wanted[key] if key in ("expert_options", "record_until") else None)
             if _normalise(stored) != _normalise(wanted[key]):
                 raise StoreError(f"cannot resume {out}: its {key} is {store.attrs.get(key)!r}, this run asks {wanted[key]!r}")
         return store

@@ -9,6 +9,14 @@ import numpy as np
 from gymnasium import spaces
 
 NOISE_SEED_TAG = 0xDA27  # separates the noise stream from the env's seed stream
+#: When an episode's recording ends: at success (gym-aloha, gym-pusht, LeRobot), or at the task's
+#: step limit with the success still required at the end (ACT's sim data: learn to hold the pose).
+RECORD_UNTIL = ("success", "max-steps")
+
+
+def episode_over(terminated: bool, truncated: bool, until_max_steps: bool) -> bool:
+    """Whether to stop stepping: at the step limit, or at termination unless recording to the limit."""
+    return truncated or (terminated and not until_max_steps)
 
 
 @dataclass
@@ -79,8 +87,8 @@ def perturb(action: np.ndarray, space: spaces.Space, sigma: float, rng: np.rando
     raise ValueError(f"noise is not supported for action space {space}")
 
 
-def run_expert(env: gym.Env, expert, seed: int, noise: float = 0.0) -> Rollout:
-    """Roll the expert out from ``reset(seed)`` until the episode ends."""
+def run_expert(env: gym.Env, expert, seed: int, noise: float = 0.0, until_max_steps: bool = False) -> Rollout:
+    """Roll the expert out from ``reset(seed)`` until the episode ends (or the step limit)."""
     dtype = action_dtype(env.action_space)
     noise_rng = np.random.default_rng([seed, NOISE_SEED_TAG])
     obs, info = env.reset(seed=seed)
@@ -95,7 +103,7 @@ def run_expert(env: gym.Env, expert, seed: int, noise: float = 0.0) -> Rollout:
         actions.append(action)
         labels.append(label)
         rewards.append(reward)
-        done = terminated or truncated
+        done = episode_over(terminated, truncated, until_max_steps)
     return Rollout(
         seed=seed,
         actions=np.stack(actions),
@@ -106,7 +114,8 @@ def run_expert(env: gym.Env, expert, seed: int, noise: float = 0.0) -> Rollout:
     )
 
 
-def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = False) -> Replay:
+def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = False,
+                   until_max_steps: bool = False) -> Replay:
     """Replay ``actions`` open loop from ``reset(seed)``, recording what a learner observes.
 
     ``env`` must use ``obs_type="environment_state_agent_pos"``; it renders its configured
@@ -125,7 +134,7 @@ def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = F
         frames.capture(t)
         obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
-        if terminated or truncated:
+        if episode_over(terminated, truncated, until_max_steps):
             break
     frames.truncate(len(states))
     return Replay(

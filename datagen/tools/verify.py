@@ -44,7 +44,8 @@ def verify_store(
         for index in episodes if episodes is not None else range(store.n_episodes):
             keys = ["action", "physics_state", "reward"] + [image_key(c) for c in cameras]
             stored = store.get_episode(index, keys)
-            replay = replay_actions(env, int(seeds[index]), stored["action"])
+            replay = replay_actions(env, int(seeds[index]), stored["action"],
+                                    until_max_steps=attrs.get("record_until") == "max-steps")
             reason = compare_states(stored["physics_state"], replay.physics_states)
             if reason is None and not np.array_equal(stored["reward"], replay.rewards):
                 reason = "rewards differ"
