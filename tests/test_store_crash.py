@@ -9,6 +9,7 @@ resuming must end byte-identical to a run that was never interrupted.
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import threading
@@ -20,22 +21,33 @@ import pytest
 import zarr.storage._local as zarr_local
 
 from conftest import tree_digest
+from datagen.store import durable
+from datagen.store import format as store_format
 from datagen.store.format import EpisodeStore
 
 ATTRS = {"task": "synthetic", "fps": 10, "cameras": ["c"], "created": "fixed"}
-LENGTHS = (150, 90, 130, 60)  # 113 image rows per chunk: commits straddle chunk boundaries
+LENGTHS = (150, 90, 130, 60)  # 85 image rows per chunk (64 KiB chunks): commits straddle chunk boundaries
+
+
+@pytest.fixture(autouse=True, scope="module")
+def small_chunks():
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(store_format, "CHUNK_BYTES", 64 * 2**10)
+        patch.setattr(durable, "FSYNC", False)  # a kill needs no fsync (test_commits_fsync checks it is done)
+        yield
 
 
 class Crash(BaseException):
     """The simulated death of the writing process (a BaseException: no ``except Exception`` runs)."""
 
 
+@functools.lru_cache
 def episode(index: int) -> tuple[dict[str, np.ndarray], dict]:
     rng = np.random.default_rng(index)
     n = LENGTHS[index]
     data = {
         "action": rng.normal(size=(n, 3)).astype(np.float32),
-        "observation.images.c": rng.integers(0, 40, size=(n, 96, 128, 3), dtype=np.uint8),
+        "observation.images.c": rng.integers(0, 40, size=(n, 16, 16, 3), dtype=np.uint8),
         "physics_state": rng.normal(size=(n, 7)),
     }
     return data, {"seed": index, "success": True, "return": float(index), "attempt": 2 * index}
@@ -234,3 +246,17 @@ def test_a_second_writer_is_refused(two_episodes, tmp_path):
             EpisodeStore.open(path, "r+")
         assert EpisodeStore.open(path).n_episodes == 2  # readers are never blocked
     EpisodeStore.open(path, "r+").close()
+
+
+def test_commits_fsync_what_they_wrote_before_and_after_the_end(tmp_path, monkeypatch):
+    synced = []
+    monkeypatch.setattr(durable, "FSYNC", True)
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(os.readlink(f"/proc/self/fd/{fd}")))
+    path = tmp_path / "s.zarr"
+    with EpisodeStore.create(path, ATTRS) as store:
+        synced.clear()
+        store.add_episode(*episode(0))
+    names = [str(Path(p).relative_to(path)) for p in synced]
+    end = names.index("meta/episode_ends/c/0")
+    assert "data/observation.images.c/c/1/0/0/0" in names[:end] and "meta/episode_seed/zarr.json" in names[:end]
+    assert "meta/episode_ends/c" in names[end:] and "data/observation.images.c/c/1" in names[:end]

@@ -28,6 +28,9 @@ except ImportError:  # pragma: no cover - Windows
 PARTIAL_SUFFIX = ".partial"  # zarr's temporary names (``_atomic_write``)
 CREATING_TAG = "creating"  # a store being built, renamed into place when complete
 REPLACED_TAG = "replaced"  # an overwritten store, deleted once its successor is in place
+#: fsync at the barriers (``DATAGEN_FSYNC=0`` turns it off: a kill is still survived, a power cut
+#: may then lose the last episodes, e.g. on a scratch disk where speed matters more).
+FSYNC = os.environ.get("DATAGEN_FSYNC", "1") != "0"
 
 
 class Journal:
@@ -79,6 +82,8 @@ class TrackingStore(LocalStore):
 
 def fsync_path(path: Path) -> None:
     """fsync one file or directory; a name that vanished meanwhile is skipped."""
+    if not FSYNC:
+        return
     try:
         fd = os.open(path, os.O_RDONLY)
     except (FileNotFoundError, NotADirectoryError):
