@@ -259,4 +259,4 @@ def test_commits_fsync_what_they_wrote_before_and_after_the_end(tmp_path, monkey
     names = [str(Path(p).relative_to(path)) for p in synced]
     end = names.index("meta/episode_ends/c/0")
     assert "data/observation.images.c/c/1/0/0/0" in names[:end] and "meta/episode_seed/zarr.json" in names[:end]
-    assert "meta/episode_ends/c" in names[end:] and "data/observation.images.c/c/1" in names[:end]
+    assert "meta/episode_ends/c" in names[end:] and "data/observation.images.c/c/1/0/0" in names[:end]
