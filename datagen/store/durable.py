@@ -40,12 +40,13 @@ class Journal:
         self.files: set[Path] = set()
         self.dirs: set[Path] = set()
 
-    def wrote(self, path: Path) -> None:
-        self.files.add(path)
-        self.dirs.add(path.parent)
+    def wrote(self, root: Path, key: str) -> None:
+        self.files.add(root / key)
+        self.removed(root, key)
 
-    def removed(self, path: Path) -> None:
-        self.dirs.add(path.parent)
+    def removed(self, root: Path, key: str) -> None:
+        # every directory up to the root: a chunk's directories may be new too
+        self.dirs.update(root / parent for parent in Path(key).parents)
 
     def sync(self) -> None:
         """fsync every changed file, then the directories that hold their (new) names."""
@@ -69,15 +70,15 @@ class TrackingStore(LocalStore):
 
     async def set(self, key: str, value: Any) -> None:
         await super().set(key, value)
-        self.journal.wrote(self.root / key)
+        self.journal.wrote(self.root, key)
 
     async def set_if_not_exists(self, key: str, value: Any) -> None:
         await super().set_if_not_exists(key, value)
-        self.journal.wrote(self.root / key)
+        self.journal.wrote(self.root, key)
 
     async def delete(self, key: str) -> None:
         await super().delete(key)
-        self.journal.removed(self.root / key)
+        self.journal.removed(self.root, key)
 
 
 def fsync_path(path: Path) -> None:
