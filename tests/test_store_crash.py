@@ -10,17 +10,23 @@ resuming must end byte-identical to a run that was never interrupted.
 from __future__ import annotations
 
 import functools
+import json
 import os
 import shutil
+import signal
+import subprocess
+import sys
 import threading
+import time
 import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
+import zarr
 import zarr.storage._local as zarr_local
 
-from conftest import tree_digest
+from conftest import run_cli, tree_digest
 from datagen.store import durable
 from datagen.store import format as store_format
 from datagen.store.format import EpisodeStore
@@ -215,8 +221,6 @@ def test_readers_ignore_a_trailing_uncommitted_end(two_episodes, tmp_path):
 
 
 def zarr_open_array(path: Path):
-    import zarr
-
     return zarr.open_array(str(path), mode="r+")
 
 
@@ -260,3 +264,91 @@ def test_commits_fsync_what_they_wrote_before_and_after_the_end(tmp_path, monkey
     end = names.index("meta/episode_ends/c/0")
     assert "data/observation.images.c/c/1/0/0/0" in names[:end] and "meta/episode_seed/zarr.json" in names[:end]
     assert "meta/episode_ends/c" in names[end:] and "data/observation.images.c/c/1/0/0" in names[:end]
+
+
+# ------------------------------------------------------------------ a real `datagen run`
+RUN = ("run", "-t", "peg_stage", "--image-size", "48x64", "--seed", "11", "-n", "3")
+
+
+def datagen(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "datagen", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def assert_same_dataset(path: Path, reference: Path) -> None:
+    """Byte-identical data and meta files; root attributes equal but for the creation time."""
+    assert tree_digest(path, ("zarr.json",)) == tree_digest(reference, ("zarr.json",))
+    attrs = [json.loads((p / "zarr.json").read_text())["attributes"] for p in (path, reference)]
+    for a in attrs:
+        a.pop("created")
+    assert attrs[0] == attrs[1]
+
+
+@pytest.fixture(scope="module")
+def run_reference(tmp_path_factory) -> tuple[Path, float]:
+    path = tmp_path_factory.mktemp("run") / "ref.zarr"
+    start = time.perf_counter()
+    run_cli(*RUN, "-o", str(path), check=True)
+    return path, time.perf_counter() - start
+
+
+def kill_repair_resume(run_reference, tmp_path: Path, trials: int) -> None:
+    reference, seconds = run_reference
+    rng = np.random.default_rng(trials)
+    for trial in range(trials):
+        path = tmp_path / f"t{trial}" / "s.zarr"
+        path.parent.mkdir()
+        writer = datagen(*RUN, "-o", str(path))
+        time.sleep(rng.uniform(0.2, seconds))
+        writer.send_signal(signal.SIGKILL)
+        writer.wait()
+        if path.exists():
+            repaired = run_cli("repair", str(path), check=True)
+            assert "repair" in repaired.stdout
+            root = zarr.open_group(str(path), mode="r")  # as Diffusion Policy's ReplayBuffer checks it
+            ends = root["meta/episode_ends"][:]
+            for key in root["data"].array_keys():
+                assert root["data"][key].shape[0] == (ends[-1] if len(ends) else 0), key
+        run_cli(*RUN, "-o", str(path), "--resume", check=True)
+        assert_same_dataset(path, reference)
+        assert [p.name for p in path.parent.iterdir()] == ["s.zarr"]
+
+
+def test_kill_9_then_repair_and_resume_gives_the_uninterrupted_store(run_reference, tmp_path):
+    kill_repair_resume(run_reference, tmp_path, trials=3)
+
+
+@pytest.mark.slow
+def test_kill_9_twenty_times(run_reference, tmp_path):
+    kill_repair_resume(run_reference, tmp_path, trials=20)
+
+
+@pytest.mark.slow
+def test_readers_during_a_run_see_only_committed_episodes(run_reference, tmp_path):
+    """1000+ opens while `datagen run` writes: no error, no torn (zero) frame, only committed data."""
+    path = tmp_path / "s.zarr"
+    writer = datagen(*RUN[:-1], "30", "-o", str(path))
+    seen: dict[int, np.ndarray] = {}
+    opens = errors = 0
+    while opens < 1000 and writer.poll() is None:
+        if not path.exists():
+            time.sleep(0.05)
+            continue
+        try:
+            store = EpisodeStore.open(path)
+            opens += 1
+            if store.n_episodes:
+                last = store.get_episode(-1, ["action", "observation.images.front"])
+                frames = last["observation.images.front"]
+                assert frames.reshape(len(frames), -1).max(axis=1).min() > 0, "torn (zero-filled) frame"
+                seen[store.n_episodes - 1] = last["action"]
+        except Exception:
+            errors += 1
+    writer.send_signal(signal.SIGKILL)
+    writer.wait()
+    print(f"{opens} opens, {errors} errors, episodes seen {sorted(seen)}")
+    assert errors == 0 and opens >= 1000, (errors, opens)
+    final = EpisodeStore.open(path)
+    assert len(seen) >= 3
+    for index, actions in seen.items():  # every episode a reader saw is the one that stayed
+        np.testing.assert_array_equal(final.get_episode(index, ["action"])["action"], actions)

@@ -1,4 +1,4 @@
-"""Commands over a finished store: ``verify``, ``view``, ``video``, ``render``, ``export``."""
+"""Commands over a finished store: ``verify``, ``repair``, ``view``, ``video``, ``render``, ``export``."""
 
 from __future__ import annotations
 
@@ -31,6 +31,26 @@ def verify(
     out_console.print(f"verified {len(checks) - len(failures)}/{len(checks)} episodes of {path}")
     if failures:
         raise typer.Exit(1)
+
+
+@app.command()
+def repair(path: Path = typer.Argument(..., help="A datagen store.")) -> None:
+    """Trim rows and entries past the last committed episode and delete stray temporary files."""
+    from datagen.store.format import EpisodeStore
+
+    with EpisodeStore.open(path, mode="r+") as store:  # opening for write is the repair
+        report = store.repair_report
+        committed = f"{store.n_episodes} committed episodes, {store.n_steps} steps"
+    if report.clean:
+        out_console.print(f"{path}: nothing to repair ({committed})")
+        return
+    for key, rows in sorted(report.torn_rows.items()):
+        out_console.print(f"trimmed {rows} uncommitted rows of data/{key}")
+    for name, entries in sorted(report.torn_entries.items()):
+        out_console.print(f"trimmed {entries} uncommitted entries of meta/{name}")
+    for stray in report.removed:
+        out_console.print(f"removed {stray}")
+    out_console.print(f"repaired {path} ({committed})")
 
 
 @app.command()
