@@ -1,0 +1,355 @@
+"""xArm Lite6 side peg insertion (ManiSkill's PegInsertionSide on the Lite6): ``datagen/Lite6PegInsertionSide-v0``.
+
+A box-section peg lies on the table; a box standing on the table has a square through-hole in its
+side. The robot grasps the peg top-down ``GRASP_FROM_HEAD_M`` behind its head, lifts it, turns
+its axis onto the hole's axis and pushes it in sideways. Sizes and poses are drawn per episode as
+ManiSkill does, scaled to the Lite6's reach (0.44 m against the Panda's 0.85 m):
+
+- peg half-length ``L`` ~ U[0.055, 0.075] m, half-width ``r`` ~ U[0.0125, 0.016] m (square section);
+- hole half-width ``r + CLEARANCE_M`` (3 mm a side, ManiSkill's clearance);
+- box: half-extent ``B = 0.8 L`` across the face and along the hole, hole centre offset in the face
+  ``0.5 (B - h) U[-1, 1]`` per axis (ManiSkill's rule);
+- peg centre x U[0.20, 0.30], y U[-0.20, -0.10], yaw pi/2 + U[-pi/3, pi/3] (head towards +y);
+- box centre x U[0.25, 0.31], y U[0.16, 0.24], yaw pi/2 + U[-pi/8, pi/8] (hole facing the peg).
+
+Why this peg: the Gripper Lite's wide fingers (the ones ``lite6.xml`` models) move 8.1 mm each, so
+the pad gap runs from 22.2 mm (closed) to 38.4 mm (open). A 25-32 mm peg leaves >= 1.4 mm of
+squeeze per finger and >= 3.2 mm of clearance per side on the way down; ManiSkill's 30-50 mm pegs
+would not fit past 38 mm, and the narrow fingers open to only ~16 mm.
+
+The hole frame (``task_state().hole``) sits at the centre of the hole's entrance with x pointing
+into the box. **Success**: the peg head (its +x end face centre) is at least ``INSERT_DEPTH_M``
+(30 mm) past the entrance and within the hole's cross-section. **Reward** (0-5): 0..1 the TCP's
+distance to the grasp point, 2 both pads on the peg, 3 held off the table, 4 held with the head
+within 10 mm of the hole axis and the peg axis within 5 deg of it (ManiSkill's pre-insertion test),
+5 inserted. Action and ``agent_pos`` are the Lite6's (:mod:`envs.lite6`); ``environment_state`` =
+peg pose (7), hole frame pose (7), peg half-length and half-width, hole half-width.
+
+Geometry is resized in place on reset (sizes, bounding radii, mass, then ``mj_setConst``), so a
+physics state belongs to its episode's seed: reset with the seed before restoring a state. The box
+is a mocap body: its pose is part of the physics state. Cameras: ``hand`` (on the gripper) and
+``base`` (third person), 128x128 by default, RGB-D through ``pixels_depth_agent_pos``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+import assets
+from envs.base import MujocoTaskEnv
+from envs.lite6 import (ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN_M, GRIPPER_CTRL, HOME_QPOS, OPEN, SCENE_XML,
+                        gripper_state_of_command)
+from envs.registry import TaskSpec, register_task
+from envs.state import ArmState, Pose, TaskState
+
+PEG_HALF_LENGTH_RANGE = (0.055, 0.075)
+PEG_HALF_WIDTH_RANGE = (0.0125, 0.016)
+CLEARANCE_M = 0.003  # hole half-width = peg half-width + this
+BOX_SCALE = 0.8  # box half-extent (face and depth) = BOX_SCALE x peg half-length
+PEG_DENSITY = 500.0  # kg/m^3 (hardwood): 34-77 g
+PEG_X_RANGE, PEG_Y_RANGE, PEG_YAW_SPREAD = (0.20, 0.30), (-0.20, -0.10), np.pi / 3
+BOX_X_RANGE, BOX_Y_RANGE, BOX_YAW_SPREAD = (0.25, 0.31), (0.16, 0.24), np.pi / 8
+#: Fixed mode: mid-range sizes, centred poses, the hole in the middle of the face.
+FIXED = {"L": 0.065, "r": 0.014, "peg": (0.25, -0.15, np.pi / 2), "box": (0.28, 0.20, np.pi / 2), "offset": (0.0, 0.0)}
+
+GRASP_FROM_HEAD_M = 0.085  # the peg's grasp point: this far behind its head, on the axis
+INSERT_DEPTH_M = 0.03  # success: head this far past the hole entrance
+ALIGNED_M, ALIGNED_RAD = 0.01, np.deg2rad(5.0)  # stage 4: head off the hole axis, peg axis off the hole axis
+PRE_INSERT_RANGE_M = 0.06  # stage 4 also needs the head at most this far in front of the entrance
+REACH_SCALE_M = 0.2
+LIFTED_M = 0.01  # peg centre this much above its resting height (and off the table) = lifted
+BASE_CAMERA_EYE, BASE_CAMERA_TARGET, BASE_CAMERA_FOVY = (0.56, -0.34, 0.30), (0.26, 0.0, 0.05), 58.0
+HAND_CAMERA_POS, HAND_CAMERA_FOVY, HAND_CAMERA_DOWN_DEG = (0.03, 0.0, 0.005), 90.0, 80.0
+HAND_CAMERA_UP = (np.sin(np.deg2rad(HAND_CAMERA_DOWN_DEG)), 0.0, -np.cos(np.deg2rad(HAND_CAMERA_DOWN_DEG)))
+WALLS = ("bottom", "top", "left", "right")
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
+
+
+def _rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    out = np.empty(3)
+    mujoco.mju_rotVecQuat(out, np.asarray(vec, dtype=np.float64), quat)
+    return out
+
+
+def look_at_xyaxes(eye: np.ndarray, target: np.ndarray) -> list[float]:
+    """MuJoCo camera ``xyaxes`` for a camera at ``eye`` looking at ``target``, image up towards world +z."""
+    back = np.asarray(eye, float) - np.asarray(target, float)
+    back /= np.linalg.norm(back)
+    right = np.cross([0.0, 0.0, 1.0], back)
+    right /= np.linalg.norm(right)
+    return [*right, *np.cross(back, right)]
+
+
+def wall_boxes(half: float, hole: float, oy: float, oz: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(centre, half-size) of the four walls around a square hole, in the box frame (x = hole axis)."""
+    lo_z, hi_z, lo_y, hi_y = oz - hole, oz + hole, oy - hole, oy + hole
+    return [
+        (np.array([0.0, 0.0, (-half + lo_z) / 2]), np.array([half, half, (lo_z + half) / 2])),  # bottom
+        (np.array([0.0, 0.0, (hi_z + half) / 2]), np.array([half, half, (half - hi_z) / 2])),  # top
+        (np.array([0.0, (-half + lo_y) / 2, oz]), np.array([half, (lo_y + half) / 2, hole])),  # left
+        (np.array([0.0, (hi_y + half) / 2, oz]), np.array([half, (half - hi_y) / 2, hole])),  # right
+    ]
+
+
+@dataclass(frozen=True)
+class PegSideLayout:
+    """One episode's sizes and poses (metres, radians)."""
+
+    peg_half_length: float
+    peg_half_width: float
+    peg_xy_yaw: tuple[float, float, float]
+    box_xy_yaw: tuple[float, float, float]
+    hole_offset: tuple[float, float]  # hole centre in the face (box y, box z) from the face centre
+
+    @property
+    def hole_half_width(self) -> float:
+        return self.peg_half_width + CLEARANCE_M
+
+    @property
+    def box_half(self) -> float:
+        return BOX_SCALE * self.peg_half_length
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator | None) -> "PegSideLayout":
+        """The fixed layout (``rng=None``) or one drawn from the ranges of the module doc."""
+        if rng is None:
+            return cls(FIXED["L"], FIXED["r"], FIXED["peg"], FIXED["box"], FIXED["offset"])
+        length, width = rng.uniform(*PEG_HALF_LENGTH_RANGE), rng.uniform(*PEG_HALF_WIDTH_RANGE)
+        peg = (rng.uniform(*PEG_X_RANGE), rng.uniform(*PEG_Y_RANGE), np.pi / 2 + rng.uniform(-1, 1) * PEG_YAW_SPREAD)
+        box = (rng.uniform(*BOX_X_RANGE), rng.uniform(*BOX_Y_RANGE), np.pi / 2 + rng.uniform(-1, 1) * BOX_YAW_SPREAD)
+        spread = 0.5 * (BOX_SCALE * length - (width + CLEARANCE_M))
+        offset = tuple(float(v) for v in spread * rng.uniform(-1.0, 1.0, size=2))
+        return cls(float(length), float(width), tuple(map(float, peg)), tuple(map(float, box)), offset)
+
+
+@dataclass(frozen=True, eq=False)
+class PegSideState(TaskState):
+    """Arm, fingers, peg and hole frames, the head in the hole frame, contacts, stage 0..5."""
+
+    arm: ArmState
+    finger_q: np.ndarray  # finger joint positions (m), left then right
+    peg: Pose  # peg centre, x along the peg towards the head
+    peg_head: Pose  # centre of the head's end face, same orientation
+    peg_half_length: float
+    peg_half_width: float
+    hole: Pose  # entrance centre, x into the box
+    hole_half_width: float
+    box: Pose  # box centre (same orientation as the hole)
+    box_half: float
+    head_in_hole: np.ndarray  # head position in the hole frame (m)
+    axis_angle: float  # angle between the peg axis and the hole axis (rad)
+    left_pad_contact: bool
+    right_pad_contact: bool
+    peg_on_table: bool
+    peg_touches_box: bool
+    stage: float
+
+    @property
+    def grasped(self) -> bool:
+        """Both pads on the peg."""
+        return self.left_pad_contact and self.right_pad_contact
+
+    @property
+    def inserted(self) -> bool:
+        """The success test: head ``INSERT_DEPTH_M`` deep and inside the hole's cross-section."""
+        x, y, z = self.head_in_hole
+        return bool(x >= INSERT_DEPTH_M and abs(y) <= self.hole_half_width and abs(z) <= self.hole_half_width)
+
+
+def build_peg_side_spec() -> mujoco.MjSpec:
+    """The Lite6 scene with the cube swapped for a peg, a mocap box with a hole, and two cameras."""
+    spec = mujoco.MjSpec.from_file(str(assets.path(SCENE_XML)))
+    spec.delete(spec.body("cube"))
+    for key in list(spec.keys):
+        spec.delete(key)
+    # Geoms are resized every reset: the compile-time bounding-volume trees would go stale.
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MIDPHASE
+    spec.add_material(name="peg", rgba=[0.90, 0.55, 0.15, 1.0])
+    spec.add_material(name="peg_head", rgba=[0.85, 0.10, 0.10, 1.0])
+    spec.add_material(name="box", rgba=[0.25, 0.45, 0.75, 1.0])
+    box_geom = mujoco.mjtGeom.mjGEOM_BOX
+    peg = spec.worldbody.add_body(name="peg", pos=[0.25, -0.15, 0.014])
+    peg.add_freejoint(name="peg")
+    peg.add_geom(name="peg", type=box_geom, size=[0.065, 0.014, 0.014], material="peg", condim=4,
+                 friction=[0.5, 0.005, 0.0001], solref=[0.005, 1.0], contype=1, conaffinity=3, density=PEG_DENSITY)
+    # The head's last 15 mm in red, a hair proud of the peg so it draws over it; no collision, no mass.
+    peg.add_geom(name="peg_head", type=box_geom, size=[0.0075, 0.0142, 0.0142], pos=[0.0575, 0, 0],
+                 material="peg_head", contype=0, conaffinity=0, density=0.0)
+    box = spec.worldbody.add_body(name="box", mocap=True, pos=[0.28, 0.2, 0.05])
+    for wall in WALLS:
+        box.add_geom(name=f"box_{wall}", type=box_geom, size=[0.05, 0.05, 0.01], material="box",
+                     friction=[0.5, 0.005, 0.0001], contype=1, conaffinity=3)
+    # hand: on the flange bracket 6 cm behind the tool axis and 1 cm up, looking 50 deg down past the
+    # fingertips along tool +x (where the peg head points once grasped). base: third person from the
+    # peg's side of the table, facing the hole, ManiSkill's 90 deg field of view.
+    spec.body("gripper_body").add_camera(name="hand", pos=HAND_CAMERA_POS, fovy=HAND_CAMERA_FOVY,
+                                         xyaxes=[0, 1, 0, *HAND_CAMERA_UP])
+    spec.worldbody.add_camera(name="base", pos=BASE_CAMERA_EYE, fovy=BASE_CAMERA_FOVY,
+                              xyaxes=look_at_xyaxes(BASE_CAMERA_EYE, BASE_CAMERA_TARGET))
+    return spec
+
+
+class Lite6PegInsertionSideEnv(MujocoTaskEnv):
+    """Grasp a peg lying on the table and insert it sideways into a hole in a box (see the module doc)."""
+
+    control_dt = 1.0 / 30.0
+    default_cameras = ("hand", "base")
+    default_image_size = (128, 128)
+    terminate_on_success = True
+
+    def _build_model(self) -> mujoco.MjModel:
+        return build_peg_side_spec().compile()
+
+    def _setup_task(self) -> None:
+        m = self.model
+        self._arm_qpos, self._finger_qpos = self.qpos_indices(ARM_JOINTS), self.qpos_indices(FINGER_JOINTS)
+        self._peg_qpos = m.joint("peg").qposadr[0]
+        self._peg_body, self._box_mocap = m.body("peg").id, m.body("box").mocapid[0]
+        self._peg_geom, self._head_geom = m.geom("peg").id, m.geom("peg_head").id
+        self._wall_geoms = tuple(m.geom(f"box_{w}").id for w in WALLS)
+        self._table_geom = m.geom("table").id
+        self._pads = (m.geom("left_pad").id, m.geom("right_pad").id)
+        self._gripper_actuator = m.actuator("gripper").id
+        self._arm_actuators = np.array([m.actuator(n).id for n in ARM_JOINTS])
+        self.joint_ranges = m.actuator_ctrlrange[self._arm_actuators].copy()
+        self.layout = PegSideLayout.sample(None)
+        self._apply_layout(self.layout)
+
+    # --------------------------------------------------------------- layout
+    def _set_box_geom(self, geom: int, pos: np.ndarray, half: np.ndarray) -> None:
+        self.model.geom_pos[geom] = pos
+        self.model.geom_size[geom] = half
+        self.model.geom_aabb[geom] = np.concatenate([np.zeros(3), half])
+        self.model.geom_rbound[geom] = float(np.linalg.norm(half))
+
+    def _apply_layout(self, layout: PegSideLayout) -> None:
+        """Resize peg and walls to ``layout`` and refresh the model's derived constants."""
+        m, length, width = self.model, layout.peg_half_length, layout.peg_half_width
+        self._set_box_geom(self._peg_geom, np.zeros(3), np.array([length, width, width]))
+        head = np.array([0.0075, width + 2e-4, width + 2e-4])
+        self._set_box_geom(self._head_geom, np.array([length - head[0], 0.0, 0.0]), head)
+        mass = PEG_DENSITY * 8.0 * length * width * width
+        m.body_mass[self._peg_body] = mass
+        m.body_inertia[self._peg_body] = mass / 3.0 * np.array(
+            [2 * width**2, length**2 + width**2, length**2 + width**2])
+        for geom, (pos, half) in zip(self._wall_geoms, wall_boxes(layout.box_half, layout.hole_half_width,
+                                                                  *layout.hole_offset)):
+            self._set_box_geom(geom, pos, half)
+        mujoco.mj_setConst(m, self.data)  # invweights (constraint scaling) follow the new mass
+
+    # ---------------------------------------------------------------- hooks
+    def _make_action_space(self) -> spaces.Space:
+        low = np.append(self.joint_ranges[:, 0], -1.0).astype(np.float32)
+        high = np.append(self.joint_ranges[:, 1], 1.0).astype(np.float32)
+        return spaces.Box(low, high, dtype=np.float32)
+
+    def _apply_action(self, action: Any) -> None:
+        action = np.asarray(action, dtype=np.float64).reshape(7)
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"Lite6 action must be finite, got {action}")
+        self.data.ctrl[self._arm_actuators] = np.clip(action[:6], self.joint_ranges[:, 0], self.joint_ranges[:, 1])
+        self.data.ctrl[self._gripper_actuator] = GRIPPER_CTRL[gripper_state_of_command(action[6])]
+
+    def _initialize_episode(self, rng: np.random.Generator) -> None:
+        self.layout = PegSideLayout.sample(rng if self.mode == "random" else None)
+        self._apply_layout(self.layout)
+        mujoco.mj_resetData(self.model, self.data)  # mj_setConst used the data as scratch
+        lay = self.layout
+        x, y, yaw = lay.peg_xy_yaw
+        self.data.qpos[self._peg_qpos: self._peg_qpos + 7] = [x, y, lay.peg_half_width, *_yaw_quat(yaw)]
+        bx, by, byaw = lay.box_xy_yaw
+        self.data.mocap_pos[self._box_mocap] = [bx, by, lay.box_half]
+        self.data.mocap_quat[self._box_mocap] = _yaw_quat(byaw)
+        self.data.qpos[self._arm_qpos] = HOME_QPOS
+        self.data.qpos[self._finger_qpos] = [-FINGER_OPEN_M, FINGER_OPEN_M]
+        self.data.ctrl[self._arm_actuators] = HOME_QPOS
+        self.data.ctrl[self._gripper_actuator] = GRIPPER_CTRL[OPEN]
+
+    # ------------------------------------------------------------- readings
+    def joint_positions(self) -> np.ndarray:
+        """The six arm joint angles (rad), float64 copy."""
+        return self.data.qpos[self._arm_qpos].copy()
+
+    def agent_pos(self) -> np.ndarray:
+        """Joint angles (rad) and the gripper state one-hot (open, off, close), as the Lite6 tasks."""
+        one_hot = np.zeros(3)
+        one_hot[int(np.argmin(np.abs(GRIPPER_CTRL - self.data.ctrl[self._gripper_actuator])))] = 1.0
+        return np.concatenate([self.joint_positions(), one_hot]).astype(np.float32)
+
+    def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        margin = 0.05  # soft joint limits let a joint pass its range by a few mrad under load
+        low = np.concatenate([self.joint_ranges[:, 0] - margin, np.zeros(3)])
+        high = np.concatenate([self.joint_ranges[:, 1] + margin, np.ones(3)])
+        return low.astype(np.float32), high.astype(np.float32)
+
+    def hole_pose(self) -> Pose:
+        """The hole frame: entrance centre, x into the box."""
+        box_pos, quat = self.data.mocap_pos[self._box_mocap], self.data.mocap_quat[self._box_mocap].copy()
+        local = np.array([-self.layout.box_half, *self.layout.hole_offset])
+        return Pose(box_pos + _rotate(quat, local), quat)
+
+    def environment_state(self) -> np.ndarray:
+        """Peg pose (7), hole frame pose (7), peg half-length, peg half-width, hole half-width."""
+        peg = self.data.qpos[self._peg_qpos: self._peg_qpos + 7]
+        hole = self.hole_pose()
+        sizes = [self.layout.peg_half_length, self.layout.peg_half_width, self.layout.hole_half_width]
+        return np.concatenate([peg, hole.pos, hole.quat, sizes]).astype(np.float32)
+
+    def task_state(self) -> PegSideState:
+        """Arm, peg, head and hole frames, head in the hole frame, contacts, stage."""
+        lay, peg, hole = self.layout, self.body_pose("peg"), self.hole_pose()
+        head = Pose(peg.pos + _rotate(peg.quat, [lay.peg_half_length, 0.0, 0.0]), peg.quat)
+        hole_inv = np.empty(4)
+        mujoco.mju_negQuat(hole_inv, hole.quat)
+        head_in_hole = _rotate(hole_inv, head.pos - hole.pos)
+        cos_axis = _rotate(peg.quat, [1.0, 0.0, 0.0]) @ _rotate(hole.quat, [1.0, 0.0, 0.0])
+        left, right = (self.touching((pad,), (self._peg_geom,)) for pad in self._pads)
+        box = self.data.mocap_pos[self._box_mocap].copy()
+        state = PegSideState(
+            arm=ArmState(joints=self.joint_positions(), gripper=float(self.data.ctrl[self._gripper_actuator]),
+                         tcp=self.site_pose("tcp"), base_pos=self.body_pose("link_base").pos),
+            finger_q=self.data.qpos[self._finger_qpos].copy(),
+            peg=peg, peg_head=head, peg_half_length=lay.peg_half_length, peg_half_width=lay.peg_half_width,
+            hole=hole, hole_half_width=lay.hole_half_width, box=Pose(box, hole.quat), box_half=lay.box_half,
+            head_in_hole=head_in_hole, axis_angle=float(np.arccos(np.clip(cos_axis, -1.0, 1.0))),
+            left_pad_contact=left, right_pad_contact=right,
+            peg_on_table=self.touching((self._peg_geom,), (self._table_geom,)),
+            peg_touches_box=self.touching((self._peg_geom,), self._wall_geoms),
+            stage=0.0,
+        )
+        return replace(state, stage=self._stage(state))
+
+    def grasp_point(self, state: PegSideState) -> np.ndarray:
+        """World position of the peg's grasp point (``GRASP_FROM_HEAD_M`` behind the head)."""
+        return state.peg_head.pos - GRASP_FROM_HEAD_M * _rotate(state.peg.quat, [1.0, 0.0, 0.0])
+
+    def _stage(self, s: PegSideState) -> float:
+        if s.inserted:
+            return 5.0
+        lifted = s.grasped and not s.peg_on_table and s.peg.pos[2] > s.peg_half_width + LIFTED_M
+        x, y, z = s.head_in_hole
+        aligned = (max(abs(y), abs(z)) < ALIGNED_M and s.axis_angle < ALIGNED_RAD
+                   and -PRE_INSERT_RANGE_M <= x < INSERT_DEPTH_M)
+        if lifted:
+            return 4.0 if aligned else 3.0
+        if s.grasped:
+            return 2.0
+        distance = float(np.linalg.norm(s.arm.tcp.pos - self.grasp_point(s)))
+        return float(1.0 - np.tanh(distance / REACH_SCALE_M))
+
+    def _evaluate(self) -> tuple[float, bool]:
+        state = self.task_state()
+        return state.stage, state.inserted
+
+
+register_task(TaskSpec("lite6_peg_side", "datagen/Lite6PegInsertionSide-v0", Lite6PegInsertionSideEnv,
+                       max_episode_steps=300, robot="xArm Lite6 + pneumatic gripper, side peg insertion (ManiSkill)",
+                       expert="experts.lite6_peg_side:Lite6PegSideExpert"))
