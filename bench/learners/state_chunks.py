@@ -171,7 +171,34 @@ def to_relative(obs: np.ndarray, act: np.ndarray, rel_dims: int) -> np.ndarray:
     return out
 
 
-def train(data: str, out: str, cfg: Config) -> dict[str, Any]:
+class Features:
+    """Optional task-specific map of raw windows to features / canonical actions (identity here).
+
+    ``fit`` sees the raw training windows (and their dataset) once; its ``state`` goes into the
+    checkpoint. ``obs`` maps raw windows (N, n_obs, D) to (N, F); ``act_to`` / ``act_from`` map
+    action chunks (N, H, A) into and out of the learner's frame given the same raw windows.
+    """
+
+    def fit(self, obs: np.ndarray, act: np.ndarray, ds: SequenceDataset) -> None:
+        pass
+
+    def state(self) -> dict[str, Any]:
+        return {}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        pass
+
+    def obs(self, obs: np.ndarray) -> np.ndarray:
+        return obs.reshape(len(obs), -1)
+
+    def act_to(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
+        return act
+
+    def act_from(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
+        return act
+
+
+def train(data: str, out: str, cfg: Config, features: Features | None = None) -> dict[str, Any]:
     """Train on ``data`` (a datagen store), save a checkpoint to ``out``, print timings."""
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -188,6 +215,15 @@ def train(data: str, out: str, cfg: Config) -> dict[str, Any]:
         act, vact = rel.reshape(act.shape), (to_relative(vobs, vact, cfg.rel_dims) if len(vobs) else vact)
     else:
         act_n = Normaliser(stats[cfg.label_key]["min"], stats[cfg.label_key]["max"])
+    if features is not None:  # features have their own ranges: min / max over the training windows
+        features.fit(obs, act, ds)
+        act = features.act_to(obs, act)
+        vact = features.act_to(vobs, vact) if len(vobs) else vact
+        obs = features.obs(obs)[:, None, :]
+        vobs = features.obs(vobs)[:, None, :] if len(vobs) else vobs
+        obs_n = Normaliser(obs.min((0, 1)), obs.max((0, 1)))
+        flat = act.reshape(-1, act.shape[-1])
+        act_n = Normaliser(flat.min(0), flat.max(0))
     load_s = time.perf_counter() - t0
     n_episodes = len(ds.episodes)
     print(f"dataset {data}: {n_episodes} train episodes, {len(obs)} windows "
@@ -220,7 +256,7 @@ def train(data: str, out: str, cfg: Config) -> dict[str, Any]:
     lossf = nn.functional.l1_loss if cfg.loss == "l1" else nn.functional.mse_loss
     noise_mask = torch.ones(obs.shape[-1])
     noise_mask[list(cfg.discrete_obs_dims)] = 0.0
-    noise_mask = noise_mask.repeat(cfg.n_obs_steps)
+    noise_mask = noise_mask.repeat(cfg.n_obs_steps) if features is None else torch.ones(X.shape[1])
     g = torch.Generator().manual_seed(cfg.seed)
     t1 = time.perf_counter()
     for epoch in range(cfg.epochs):
@@ -250,7 +286,8 @@ def train(data: str, out: str, cfg: Config) -> dict[str, Any]:
     train_s = time.perf_counter() - t1
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     torch.save({"config": asdict(cfg), "model": model.state_dict(), "obs_norm": obs_n.state(),
-                "act_norm": act_n.state(), "obs_dim": int(obs.shape[-1]), "act_dim": int(act.shape[-1]),
+                "act_norm": act_n.state(), "obs_dim": int(obs.shape[-1]), "in_dim": int(X.shape[1]),
+                "features": None if features is None else features.state(), "act_dim": int(act.shape[-1]),
                 "data": str(data), "n_train_episodes": n_episodes, "n_windows": len(obs)}, out)
     summary = {"train_s": round(train_s, 1), "load_s": round(load_s, 1), "episodes": n_episodes,
                "windows": len(obs), "params": sum(p.numel() for p in model.parameters())}
@@ -267,14 +304,20 @@ class ChunkPolicy:
     """Receding-horizon (or temporally ensembled) execution of a trained chunk MLP."""
 
     def __init__(self, checkpoint: str, n_action_steps: int | None = None, ensemble: float | None = None,
-                 threads: int = 1) -> None:
+                 threads: int = 1, features: Features | None = None) -> None:
         torch.set_num_threads(threads)
         ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
         self.cfg = Config(**ck["config"])
+        self.features = None
+        if ck.get("features") is not None:
+            if features is None:
+                raise ValueError("this checkpoint was trained with features: load it through its task module")
+            self.features = features
+            features.load_state(ck["features"])
         self.obs_n = Normaliser.from_state(ck["obs_norm"])
         self.act_n = Normaliser.from_state(ck["act_norm"])
         self.act_dim = ck["act_dim"]
-        self.model = build_model(ck["obs_dim"] * self.cfg.n_obs_steps, self.cfg.horizon * self.act_dim, self.cfg)
+        self.model = build_model(ck.get("in_dim", ck["obs_dim"] * self.cfg.n_obs_steps), self.cfg.horizon * self.act_dim, self.cfg)
         self.model.load_state_dict(ck["model"])
         self.model.eval()
         self.n_action_steps = int(n_action_steps or self.cfg.n_action_steps)
@@ -292,9 +335,12 @@ class ChunkPolicy:
 
     def _predict(self) -> np.ndarray:
         x = np.stack(list(self.history))
+        feat = x if self.features is None else self.features.obs(x[None])
         with torch.no_grad():
-            y = predict(self.model, torch.from_numpy(self.obs_n.norm(x).reshape(1, -1))).numpy()
+            y = predict(self.model, torch.from_numpy(self.obs_n.norm(feat).reshape(1, -1).astype(np.float32))).numpy()
         chunk = self.act_n.denorm(y.reshape(self.cfg.horizon, self.act_dim))
+        if self.features is not None:
+            chunk = self.features.act_from(x[None], chunk[None])[0]
         if self.cfg.relative:
             chunk[:, :self.cfg.rel_dims] += x[-1, :self.cfg.rel_dims]
         return chunk
@@ -323,7 +369,7 @@ class ChunkPolicy:
         return action.astype(np.float32)
 
 
-def cli(argv: list[str] | None, train_fn, doc: str, data: str, out: str) -> None:
+def cli(argv: list[str] | None, train_fn, doc: str, data: str, out: str, extra_flags: Sequence[str] = ()) -> None:
     """``train`` subcommand with every ``Config`` field as an option; calls ``train_fn(data, out, **fields)``."""
     ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -340,6 +386,8 @@ def cli(argv: list[str] | None, train_fn, doc: str, data: str, out: str) -> None
     t.add_argument("--head", default=defaults.head, choices=["regress", "kmeans"])
     t.add_argument("--label-key", default=defaults.label_key, choices=["expert_action", "action"])
     t.add_argument("--relative", action="store_true", help="actions relative to the latest agent_pos")
+    for flag in extra_flags:
+        t.add_argument(f"--{flag.replace('_', '-')}", action="store_true")
     args = vars(ap.parse_args(argv))
     cmd, data, out = args.pop("cmd"), args.pop("data"), args.pop("out")
     if cmd == "train":
