@@ -64,9 +64,10 @@ PRE_INSERT_RANGE_M = 0.06  # stage 4 also needs the head at most this far in fro
 REACH_SCALE_M = 0.2
 LIFTED_M = 0.01  # peg centre this much above its resting height (and off the table) = lifted
 BASE_CAMERA_EYE, BASE_CAMERA_TARGET, BASE_CAMERA_FOVY = (0.56, -0.34, 0.30), (0.26, 0.0, 0.05), 58.0
-HAND_CAMERA_POS, HAND_CAMERA_FOVY, HAND_CAMERA_DOWN_DEG = (0.03, 0.0, 0.005), 90.0, 80.0
-HAND_CAMERA_UP = (np.sin(np.deg2rad(HAND_CAMERA_DOWN_DEG)), 0.0, -np.cos(np.deg2rad(HAND_CAMERA_DOWN_DEG)))
+#: hand camera, in the gripper body frame (z along the fingers, x towards the held peg's head)
+HAND_CAMERA_POS, HAND_CAMERA_TARGET, HAND_CAMERA_FOVY = (0.0, 0.05, 0.035), (0.06, 0.0, 0.075), 90.0
 WALLS = ("bottom", "top", "left", "right")
+LINER_HALF_M = 0.0005  # half-thickness of the visual hole liners
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
@@ -79,11 +80,11 @@ def _rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     return out
 
 
-def look_at_xyaxes(eye: np.ndarray, target: np.ndarray) -> list[float]:
-    """MuJoCo camera ``xyaxes`` for a camera at ``eye`` looking at ``target``, image up towards world +z."""
+def look_at_xyaxes(eye: Any, target: Any, up: Any = (0.0, 0.0, 1.0)) -> list[float]:
+    """MuJoCo camera ``xyaxes`` for a camera at ``eye`` looking at ``target``, image up towards ``up``."""
     back = np.asarray(eye, float) - np.asarray(target, float)
     back /= np.linalg.norm(back)
-    right = np.cross([0.0, 0.0, 1.0], back)
+    right = np.cross(np.asarray(up, float), back)
     right /= np.linalg.norm(right)
     return [*right, *np.cross(back, right)]
 
@@ -96,6 +97,17 @@ def wall_boxes(half: float, hole: float, oy: float, oz: float) -> list[tuple[np.
         (np.array([0.0, 0.0, (hi_z + half) / 2]), np.array([half, half, (half - hi_z) / 2])),  # top
         (np.array([0.0, (-half + lo_y) / 2, oz]), np.array([half, (lo_y + half) / 2, hole])),  # left
         (np.array([0.0, (hi_y + half) / 2, oz]), np.array([half, (half - hi_y) / 2, hole])),  # right
+    ]
+
+
+def liner_boxes(half: float, hole: float, oy: float, oz: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(centre, half-size) of dark visual plates on the hole's four inner faces, so the hole reads in images."""
+    t, depth = LINER_HALF_M, half - LINER_HALF_M
+    return [
+        (np.array([0.0, oy, oz - hole + t]), np.array([depth, hole, t])),
+        (np.array([0.0, oy, oz + hole - t]), np.array([depth, hole, t])),
+        (np.array([0.0, oy - hole + t, oz]), np.array([depth, t, hole])),
+        (np.array([0.0, oy + hole - t, oz]), np.array([depth, t, hole])),
     ]
 
 
@@ -175,6 +187,7 @@ def build_peg_side_spec() -> mujoco.MjSpec:
     spec.add_material(name="peg", rgba=[0.90, 0.55, 0.15, 1.0])
     spec.add_material(name="peg_head", rgba=[0.85, 0.10, 0.10, 1.0])
     spec.add_material(name="box", rgba=[0.25, 0.45, 0.75, 1.0])
+    spec.add_material(name="hole", rgba=[0.06, 0.06, 0.08, 1.0])
     box_geom = mujoco.mjtGeom.mjGEOM_BOX
     peg = spec.worldbody.add_body(name="peg", pos=[0.25, -0.15, 0.014])
     peg.add_freejoint(name="peg")
@@ -187,11 +200,13 @@ def build_peg_side_spec() -> mujoco.MjSpec:
     for wall in WALLS:
         box.add_geom(name=f"box_{wall}", type=box_geom, size=[0.05, 0.05, 0.01], material="box",
                      friction=[0.5, 0.005, 0.0001], contype=1, conaffinity=3)
+        box.add_geom(name=f"hole_liner_{wall}", type=box_geom, size=[0.05, 0.01, 0.0005], material="hole",
+                     contype=0, conaffinity=0)
     # hand: on the flange bracket 6 cm behind the tool axis and 1 cm up, looking 50 deg down past the
     # fingertips along tool +x (where the peg head points once grasped). base: third person from the
     # peg's side of the table, facing the hole, ManiSkill's 90 deg field of view.
     spec.body("gripper_body").add_camera(name="hand", pos=HAND_CAMERA_POS, fovy=HAND_CAMERA_FOVY,
-                                         xyaxes=[0, 1, 0, *HAND_CAMERA_UP])
+                                         xyaxes=look_at_xyaxes(HAND_CAMERA_POS, HAND_CAMERA_TARGET, (1, 0, 0)))
     spec.worldbody.add_camera(name="base", pos=BASE_CAMERA_EYE, fovy=BASE_CAMERA_FOVY,
                               xyaxes=look_at_xyaxes(BASE_CAMERA_EYE, BASE_CAMERA_TARGET))
     return spec
@@ -215,6 +230,7 @@ class Lite6PegInsertionSideEnv(MujocoTaskEnv):
         self._peg_body, self._box_mocap = m.body("peg").id, m.body("box").mocapid[0]
         self._peg_geom, self._head_geom = m.geom("peg").id, m.geom("peg_head").id
         self._wall_geoms = tuple(m.geom(f"box_{w}").id for w in WALLS)
+        self._liner_geoms = tuple(m.geom(f"hole_liner_{w}").id for w in WALLS)
         self._table_geom = m.geom("table").id
         self._pads = (m.geom("left_pad").id, m.geom("right_pad").id)
         self._gripper_actuator = m.actuator("gripper").id
@@ -240,9 +256,10 @@ class Lite6PegInsertionSideEnv(MujocoTaskEnv):
         m.body_mass[self._peg_body] = mass
         m.body_inertia[self._peg_body] = mass / 3.0 * np.array(
             [2 * width**2, length**2 + width**2, length**2 + width**2])
-        for geom, (pos, half) in zip(self._wall_geoms, wall_boxes(layout.box_half, layout.hole_half_width,
-                                                                  *layout.hole_offset)):
-            self._set_box_geom(geom, pos, half)
+        hole = (layout.box_half, layout.hole_half_width, *layout.hole_offset)
+        for geoms, boxes in ((self._wall_geoms, wall_boxes(*hole)), (self._liner_geoms, liner_boxes(*hole))):
+            for geom, (pos, half) in zip(geoms, boxes):
+                self._set_box_geom(geom, pos, half)
         mujoco.mj_setConst(m, self.data)  # invweights (constraint scaling) follow the new mass
 
     # ---------------------------------------------------------------- hooks
