@@ -1,6 +1,6 @@
 """Expert yield through the factory's own attempt path: rollout, open-loop replay, exact compare.
 
-    python bench/bench_yield.py insertion --n 50 --mode both [--noise 0.01] [--seed 0]
+    python bench/bench_yield.py insertion --n 50 --mode both [--noise 0.01] [--seed 0] [--randomize all]
 
 Per task and mode: verified / attempted, median and p90 steps, seconds per attempt, and for
 arm experts the time per expert step split into IK and the rest (physics + task readings).
@@ -16,12 +16,14 @@ import numpy as np
 
 import envs  # noqa: F401  (before mujoco: picks the headless GL backend)
 from datagen.pipeline.attempt import AttemptRunner, GenerationConfig
+from envs.randomization import parse_randomize
 from envs.registry import get_task
 
 
-def measure(task: str, mode: str, n: int, seed: int, noise: float) -> None:
+def measure(task: str, mode: str, n: int, seed: int, noise: float, randomize: list[str]) -> None:
     """Run ``n`` attempts and print one line of results."""
-    runner = AttemptRunner(GenerationConfig(task=task, env_kwargs={"mode": mode}, cameras=(), noise=noise,
+    env_kwargs = {"mode": mode, **({"randomize": randomize} if randomize else {})}
+    runner = AttemptRunner(GenerationConfig(task=task, env_kwargs=env_kwargs, cameras=(), noise=noise,
                                             base_seed=seed))
     start = time.perf_counter()
     results = [runner.run(k) for k in range(n)]
@@ -32,7 +34,8 @@ def measure(task: str, mode: str, n: int, seed: int, noise: float) -> None:
     steps = np.array([r.n_steps for r in verified] or [0])
     rollout_s = sum(r.timings["rollout_s"] for r in results)
     all_steps = sum(r.n_steps for r in results)
-    line = (f"{task:13s} {mode:6s} verified {len(verified)}/{n} ({100 * len(verified) / n:.0f} %)  "
+    label = f"{mode}+{','.join(randomize) if len(randomize) < 6 else 'all'}" if randomize else mode
+    line = (f"{task:13s} {label:6s} verified {len(verified)}/{n} ({100 * len(verified) / n:.0f} %)  "
             f"steps median {np.median(steps):.0f} p90 {np.percentile(steps, 90):.0f}  {wall / n:.2f} s/attempt")
     if ik is not None and hasattr(ik, "solve_seconds"):
         ik_ms = 1e3 * ik.solve_seconds / all_steps
@@ -51,10 +54,12 @@ def main() -> None:
     parser.add_argument("--mode", choices=["fixed", "random", "both"], default="random")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--noise", type=float, default=0.0, help="execution noise sigma (DART)")
+    parser.add_argument("--randomize", default="", help="randomisation groups, comma-separated, or 'all'")
     args = parser.parse_args()
+    randomize = list(parse_randomize(args.randomize))
     get_task(args.task)
     for mode in ["fixed", "random"] if args.mode == "both" else [args.mode]:
-        measure(args.task, mode, args.n, args.seed, args.noise)
+        measure(args.task, mode, args.n, args.seed, args.noise, randomize)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from gymnasium import spaces
 
 import assets
 from envs.base import MujocoTaskEnv
+from envs.randomization import PhysicsScope
 from envs.registry import TaskSpec, register_task
 from envs.state import ArmState, Pose, TaskState
 
@@ -38,6 +39,9 @@ START_ARM_POSE = np.array([0.0, -0.96, 1.16, 0.0, -0.3, 0.0])
 GRIPPER_OPEN_M = 0.058
 GRIPPER_CLOSE_M = 0.01844
 FINGER_RANGE_M = (0.021, 0.057)  # the scale saturates at both ends of the finger travel (as in ACT)
+#: Closed end stop of the finger joint (vx300s.xml): the pads 1 mm apart. The servo target still
+#: goes down to FINGER_RANGE_M[0], so a closed gripper presses into the stop.
+FINGER_STOP_M = 0.0285
 # Soft joint limits give way under violent (e.g. random) commands; agent_pos bounds leave room for it.
 JOINT_BOUND_SLACK_RAD = 0.2
 GRIPPER_BOUND_SLACK = 1.0  # normalised units (~4 cm of finger travel: a pad jammed against the table)
@@ -52,6 +56,10 @@ SOCKET_GEOMS = ("socket_bottom", "socket_top", "socket_left", "socket_right")
 BOX_SPAWN = ((0.0, 0.2), (0.4, 0.6))
 PEG_SPAWN = ((0.1, 0.2), (0.4, 0.6))
 SOCKET_SPAWN = ((-0.2, -0.1), (0.4, 0.6))
+#: ``randomize=("start",)``: each arm joint uniform in START_ARM_POSE +- this (rad). ACT starts every
+#: episode at START_ARM_POSE exactly; this stays within a few degrees of it, as a human operator's
+#: arms do when they put the leaders back between demonstrations.
+START_JOINT_NOISE_RAD = 0.05
 
 
 def gripper_normalize(finger_m: np.ndarray | float) -> np.ndarray | float:
@@ -191,10 +199,20 @@ class AlohaEnv(MujocoTaskEnv):
             self.data.qpos[self._arm_qpos[s]] = START_ARM_POSE
             self.data.ctrl[self._arm_ctrl[s]] = START_ARM_POSE
             left, right = self._finger_qpos[s]
-            self.data.qpos[left], self.data.qpos[right] = closed, -closed
+            self.data.qpos[left], self.data.qpos[right] = FINGER_STOP_M, -FINGER_STOP_M
             cl, cr = self._finger_ctrl[s]
             self.data.ctrl[cl], self.data.ctrl[cr] = closed, -closed
         self._place_props(rng)
+
+    def _randomize_start(self, rng: np.random.Generator) -> dict[str, Any]:
+        """Both arms' joints (and their servo targets) uniform within START_JOINT_NOISE_RAD of the start pose."""
+        out = {}
+        for s in SIDES:
+            q = START_ARM_POSE + rng.uniform(-START_JOINT_NOISE_RAD, START_JOINT_NOISE_RAD, len(ARM_JOINTS))
+            self.data.qpos[self._arm_qpos[s]] = q
+            self.data.ctrl[self._arm_ctrl[s]] = q
+            out[s] = [round(float(v), 6) for v in q]
+        return out
 
     def _spawn_xy(self, rng: np.random.Generator, ranges: tuple[tuple[float, float], ...]) -> np.ndarray:
         """A spawn point: uniform in ``ranges`` (random mode) or their centre (fixed mode)."""
@@ -259,6 +277,7 @@ class AlohaInsertionEnv(AlohaEnv):
     """Right arm picks the peg, left arm the socket; insert the peg until it touches the pin."""
 
     task_xml = "aloha/insertion.xml"
+    randomization_physics = PhysicsScope(bodies=("peg", "socket"))
 
     def _setup_props(self) -> None:
         m = self.model
@@ -342,13 +361,15 @@ class AlohaTransferCubeEnv(AlohaEnv):
     """Right arm picks the cube and hands it to the left arm, which holds it in the air."""
 
     task_xml = "aloha/transfer_cube.xml"
+    randomization_physics = PhysicsScope(bodies=("box",), resizable_geoms=("box",))
 
     def _setup_props(self) -> None:
         self._box = (self.model.geom("box").id,)
 
     def _place_props(self, rng: np.random.Generator) -> None:
         xy = self._spawn_xy(rng, BOX_SPAWN)
-        self._set_free_pose("box", np.array([*xy, BOX_HALF_M]))
+        half = self.model.geom_size[self._box[0], 2]  # BOX_HALF_M unless randomize resized it
+        self._set_free_pose("box", np.array([*xy, half]))
 
     def environment_state(self) -> np.ndarray:
         """Cube pose: position (m) and quaternion (w x y z)."""

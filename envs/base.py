@@ -19,6 +19,7 @@ from gymnasium import spaces
 
 import assets
 from envs.errors import TaskConfigError
+from envs.randomization import PhysicsScope, Randomizer, group_rng, parse_randomize
 from envs.rendering import CameraRenderer, apply_image_quality
 from envs.state import Pose, TaskState
 
@@ -57,6 +58,8 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
     default_image_size: tuple[int, int] = (480, 640)
     #: End the episode (``terminated``) as soon as the task succeeds, as gym-aloha / gym-pusht do.
     terminate_on_success: bool = True
+    #: What the ``physics`` randomisation group may change (see envs/randomization.py).
+    randomization_physics: PhysicsScope = PhysicsScope()
 
     def __init__(
         self,
@@ -66,6 +69,7 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
         render_mode: str | None = None,
         mode: str = "random",
         image_quality: str = "scene",
+        randomize: Sequence[str] | str | None = None,
     ) -> None:
         if obs_type not in OBS_TYPES:
             raise TaskConfigError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
@@ -75,6 +79,7 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
             raise TaskConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.obs_type = obs_type
         self.mode = mode
+        self.randomize = parse_randomize(randomize)
         self.render_mode = render_mode
         self.image_size = tuple(int(v) for v in (image_size or self.default_image_size))
         if len(self.image_size) != 2 or min(self.image_size) < 1:
@@ -82,6 +87,9 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
 
         self.model = self._build_model()
         apply_image_quality(self.model, image_quality)
+        self._randomizer = (Randomizer(self.model, self.randomize, self.randomization_physics)
+                            if self.randomize else None)
+        self._randomization: dict[str, Any] = {}
         self.data = mujoco.MjData(self.model)
         self.n_substeps = max(1, round(self.control_dt / self.model.opt.timestep))
         self.camera_names = tuple(camera_names if camera_names is not None else self.default_cameras)
@@ -147,9 +155,39 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
         """Start an episode; the seed alone determines it."""
         super().reset(seed=seed)
         mujoco.mj_resetData(self.model, self.data)
-        self._initialize_episode(self.np_random)
+        if self._randomizer is None:
+            self._initialize_episode(self.np_random)
+        else:
+            self._randomize_episode(seed)
         mujoco.mj_forward(self.model, self.data)
         return self._observation(), self._info(success=False)
+
+    def _randomize_episode(self, seed: int | None) -> None:
+        """Draw this episode's randomisation from its seed, then place robot and objects."""
+        if seed is None:  # unseeded reset: a value that follows from the env's seed history, stream untouched
+            seed = int(self.np_random.bit_generator.seed_seq.spawn(1)[0].generate_state(1)[0])
+        values = self._randomizer.apply(seed)
+        if "physics" in self.randomize:
+            values["physics"].update(self._randomize_physics(group_rng(seed, "physics")))
+            mujoco.mj_setConst(self.model, self.data)  # masses / sizes changed: recompute derived constants
+        if self._renderer is not None and self._randomizer.changed_textures:
+            self._renderer.upload_textures(self._randomizer.changed_textures)
+        self._initialize_episode(self.np_random)
+        if "start" in self.randomize:
+            values["start"] = self._randomize_start(group_rng(seed, "start"))
+        self._randomization = {"seed": seed, "groups": list(self.randomize), **values}
+
+    def randomization(self) -> dict[str, Any]:
+        """The values this episode's randomisation drew (empty when ``randomize`` is off)."""
+        return self._randomization
+
+    def _randomize_physics(self, rng: np.random.Generator) -> dict[str, Any]:
+        """Task-specific physics randomisation beyond ``randomization_physics`` (after it, same generator)."""
+        return {}
+
+    def _randomize_start(self, rng: np.random.Generator) -> dict[str, Any]:
+        """Perturb the robot's initial configuration (after ``_initialize_episode``); returns what it drew."""
+        return {}
 
     def step(self, action: Any):
         """Apply one action for ``n_substeps`` physics steps."""

@@ -35,6 +35,7 @@ from gymnasium import spaces
 
 import assets
 from envs.base import MujocoTaskEnv
+from envs.randomization import PhysicsScope
 from envs.registry import TaskSpec, register_task
 from envs.state import ArmState, Pose, TaskState
 
@@ -58,6 +59,10 @@ FIXED_CUBE = (0.25, 0.0, 0.0)  # x (m), y (m), yaw (rad) of the fixed mode
 CUBE_X_RANGE = (0.1, 0.4)
 CUBE_Y_RANGE = (-0.2, 0.2)
 CUBE_YAW_RANGE = (0.0, np.pi)  # gym_xarmlite6's yaw range, sampled uniformly here
+
+#: ``randomize=("start",)``: each arm joint uniform in HOME_QPOS +- this (rad), as the blog's
+#: gym_xarmlite6 varies the arm's start; the flange moves by a few cm around home.
+START_JOINT_NOISE_RAD = 0.1
 
 REACH_SCALE_M = 0.2  # stage 0..1: 1 - tanh(d / REACH_SCALE_M)
 LIFTED_M = 0.01  # cube centre this much above its resting height (and no table contact) = off the table
@@ -108,6 +113,7 @@ class Lite6Env(MujocoTaskEnv):
     terminate_on_success = True
     #: Reward stage at which the task succeeds.
     success_stage: int = STAGE_HIGH
+    randomization_physics = PhysicsScope(bodies=("cube",), resizable_geoms=("cube",))
 
     def _setup_task(self) -> None:
         m = self.model
@@ -144,10 +150,17 @@ class Lite6Env(MujocoTaskEnv):
         self.data.qpos[self._arm_qpos] = HOME_QPOS
         self.data.qpos[self._finger_qpos] = [-FINGER_OPEN_M, FINGER_OPEN_M]
         self.data.qpos[self._cube_qpos : self._cube_qpos + 7] = [
-            x, y, CUBE_HALF_M, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)
+            x, y, self.model.geom_size[self._cube_geom, 2], np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)
         ]
         self.data.ctrl[self._arm_actuators] = HOME_QPOS
         self.data.ctrl[self._gripper_actuator] = GRIPPER_CTRL[OPEN]
+
+    def _randomize_start(self, rng: np.random.Generator) -> dict[str, Any]:
+        """Arm joints (and servo targets) uniform within START_JOINT_NOISE_RAD of home."""
+        q = HOME_QPOS + rng.uniform(-START_JOINT_NOISE_RAD, START_JOINT_NOISE_RAD, len(ARM_JOINTS))
+        self.data.qpos[self._arm_qpos] = q
+        self.data.ctrl[self._arm_actuators] = q
+        return {"arm": [round(float(v), 6) for v in q]}
 
     # ------------------------------------------------------------ readings
     def joint_positions(self) -> np.ndarray:

@@ -11,10 +11,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import mujoco
 import numpy as np
 from gymnasium import spaces
 
+import assets
 from envs.base import MujocoTaskEnv
+from envs.randomization import PhysicsScope
 from envs.registry import TaskSpec, register_task
 from envs.state import TaskState
 
@@ -28,6 +31,39 @@ SUCCESS_DEPTH_M = 0.015  # peg tip this far below the hole's top surface
 START_XY_STEPS = 20  # peg starts up to +-20 steps (30 mm) from the origin per axis
 START_Z_STEPS = (20, 30)  # and 30-45 mm above the hole top
 RANDOM_HOLE_XY_M = 0.015  # random mode: hole centre uniform in +-15 mm, off the lattice
+
+
+BORE_DEPTH_M = 0.02  # the bore's wall depth (the floor below it is part of the plate)
+BORE_OPENING_HALF_M = 0.0075  # half side of the square opening the plate's four blocks leave
+BORE_FACETS = 64
+
+
+def bore_mesh(facets: int = BORE_FACETS) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and faces of the visual bore: a square prism (the plate's opening) with a round hole.
+
+    Top face at z = 0, bottom at ``-BORE_DEPTH_M``; the hole has ``HOLE_RADIUS_M``. Each ring vertex
+    of the circle is joined to the point of the square on the same ray (``facets`` divisible by 8
+    puts vertices on the corners). Walls and caps have their own vertices so shading stays sharp.
+    """
+    angles = 2 * np.pi * np.arange(facets) / facets
+    ray = np.stack([np.cos(angles), np.sin(angles)], 1)
+    circle = HOLE_RADIUS_M * ray
+    square = BORE_OPENING_HALF_M * ray / np.abs(ray).max(1, keepdims=True)
+    top, bottom = 0.0, -BORE_DEPTH_M
+    rings = [np.c_[circle, np.full(facets, top)], np.c_[square, np.full(facets, top)],  # top cap
+             np.c_[circle, np.full(facets, bottom)], np.c_[square, np.full(facets, bottom)],  # bottom cap
+             np.c_[circle, np.full(facets, top)], np.c_[circle, np.full(facets, bottom)]]  # bore wall
+    vertices = np.concatenate(rings)
+    k = np.arange(facets)
+    n = (k + 1) % facets
+    c_t, s_t, c_b, s_b, w_t, w_b = (i * facets for i in range(6))
+    faces = [
+        np.stack([c_t + k, s_t + k, s_t + n], 1), np.stack([c_t + k, s_t + n, c_t + n], 1),  # top, facing +z
+        np.stack([c_b + k, s_b + n, s_b + k], 1), np.stack([c_b + k, c_b + n, s_b + n], 1),  # bottom, -z
+        np.stack([w_t + k, w_t + n, w_b + n], 1), np.stack([w_t + k, w_b + n, w_b + k], 1),  # wall, inward
+        np.stack([s_t + k, s_b + k, s_b + n], 1), np.stack([s_t + k, s_b + n, s_t + n], 1),  # outside, hidden
+    ]
+    return vertices, np.concatenate(faces)
 
 
 def action_to_class(action: np.ndarray) -> int:
@@ -69,6 +105,17 @@ class PegStageEnv(MujocoTaskEnv):
     control_dt = 0.1  # 10 Hz, 50 substeps of 2 ms
     default_cameras = ("front",)
     default_image_size = (480, 640)
+    randomization_physics = PhysicsScope(bodies=("peg",))  # peg mass and friction against the bore
+
+    def _build_model(self) -> mujoco.MjModel:
+        """The stage scene plus the smooth visual bore (the collision bore is 16 boxes, not drawn)."""
+        spec = mujoco.MjSpec.from_file(str(assets.path(self.scene_xml)))
+        vertices, faces = bore_mesh()
+        spec.add_mesh(name="bore", uservert=vertices.ravel().tolist(), userface=faces.ravel().tolist())
+        spec.body("hole_plate").add_geom(
+            name="bore_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="bore", material="plate",
+            contype=0, conaffinity=0, group=1, density=0)
+        return spec.compile()
 
     def _setup_task(self) -> None:
         self._joint_qpos = self.qpos_indices(("x", "y", "z"))

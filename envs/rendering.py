@@ -69,6 +69,13 @@ class CameraRenderer:
             return renderer.render(out=out)
         return renderer.render().astype(np.float32)
 
+    def upload_textures(self, texture_ids: list[int]) -> None:
+        """Send changed ``model.tex_data`` to every existing GL context (new ones read it on creation)."""
+        for renderer in [*self._renderers.values(), *self._depth_renderers.values()]:
+            renderer._gl_context.make_current()  # mujoco.Renderer keeps no public handle for this
+            for t in texture_ids:
+                mujoco.mjr_uploadTexture(self._model, renderer._mjr_context, t)
+
     def close(self) -> None:
         """Release every GL context."""
         for renderer in [*self._renderers.values(), *self._depth_renderers.values()]:

@@ -12,23 +12,28 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
-    <quality offsamples="0" shadowsize="1024"/>
+    <quality offsamples="0" shadowsize="2048"/>
     <global offwidth="640" offheight="480" azimuth="90" elevation="-30"/>
-    <headlight ambient="0.3 0.3 0.3" diffuse="0.45 0.45 0.45" specular="0 0 0"/>
+    <headlight ambient="0.32 0.32 0.32" diffuse="0.35 0.35 0.35" specular="0 0 0"/>
   </visual>
   <statistic center="0 0.5 0.1" extent="0.8"/>
 
   <asset>
-    <texture name="floor" type="2d" builtin="checker" rgb1="0.55 0.56 0.58" rgb2="0.48 0.49 0.51" width="256" height="256"/>
+    <!-- a light grey room (skybox) so no camera looks into black; floor, table and arms in clearly
+         separated brightness bands: floor mid grey, table light warm grey, arms near-black -->
+    <texture name="room" type="skybox" builtin="gradient" rgb1="0.78 0.80 0.82" rgb2="0.52 0.53 0.55" width="256" height="256"/>
+    <texture name="floor" type="2d" builtin="checker" rgb1="0.50 0.51 0.53" rgb2="0.43 0.44 0.46" width="256" height="256"/>
     <material name="floor" texture="floor" texrepeat="6 6"/>
-    <material name="tabletop" rgba="0.18 0.18 0.19 1" specular="0.1"/>
+    <material name="tabletop" rgba="0.62 0.58 0.52 1" specular="0.1"/>
     <material name="table_leg" rgba="0.45 0.45 0.47 1"/>
     <material name="extrusion" rgba="0.72 0.73 0.75 1" specular="0.4"/>
   </asset>
 
   <worldbody>
-    <light name="top" pos="0 0.5 1.6" dir="0 0 -1" diffuse="0.6 0.6 0.6" castshadow="true"/>
-    <light name="fill" pos="0 -0.6 1.0" dir="0 0.6 -0.8" diffuse="0.25 0.25 0.25" castshadow="false"/>
+    <!-- key light over the table (the one shadow caster; a spot with a cutoff that just covers the
+         table keeps the 2048 shadow map's texels ~1 mm, see the rendering note above), fill from the front -->
+    <light name="top" pos="0 0.5 1.6" dir="0 0 -1" diffuse="0.55 0.55 0.55" cutoff="35" exponent="1" castshadow="true"/>
+    <light name="fill" pos="0 -0.6 1.0" dir="0 0.6 -0.8" diffuse="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="2 2 0.05" pos="0 0.6 -0.75" material="floor" contype="0" conaffinity="0"/>
 
     <!-- ACT tabletop: 1.2192 x 0.762 x 0.03 m, top surface at z = 0. -->

@@ -16,7 +16,9 @@
     <material name="black" rgba="0.12 0.12 0.13 1"/>
     <material name="dark" rgba="0.22 0.22 0.24 1"/>
     <material name="silver" rgba="0.62 0.63 0.66 1" specular="0.5"/>
-    <material name="pad" rgba="0.30 0.30 0.32 1"/>
+    <!-- light grey grip pads (the real fingers carry light grip tape): they stand out against the
+         black palm and the table in the wrist views -->
+    <material name="pad" rgba="0.80 0.80 0.78 1"/>
   </asset>
 
   <default>
@@ -64,21 +66,27 @@
                 <body name="gripper_link" pos="0.069744 0 0" gravcomp="1">
                   <joint name="wrist_rotate" axis="1 0 0" range="-3.14158 3.14158"/>
                   <geom name="palm" class="gripper" type="box" size="0.022 0.048 0.02" pos="0.045 0 0" mass="0.251652"/>
-                  <geom class="visual" type="box" size="0.012 0.02 0.012" pos="0.03 0 0.03" material="dark"/>
                   <!-- Tool centre point: between the jaws, 10 mm in from the pads' distal end (pads span x 0.064-0.124). -->
                   <site name="tcp" pos="0.1137 0 0" size="0.004" rgba="1 0.5 0 1" group="4"/>
                   <body name="camera_focus" pos="0.15 0 0.01"/>
-                  <!-- Wrist camera where ACT puts it (10 cm behind, 16 cm above the flange, aimed at camera_focus),
-                       with the real ALOHA wrist camera's 58 deg vertical field of view (menagerie; the D405)
-                       instead of ACT's 20 deg, which sees little more than the held object. -->
-                  <camera name="wrist" pos="-0.1 0 0.16" xyaxes="0 -1 0 0.5145 0 0.8575" fovy="58"/>
-                  <!-- Fingers slide in y; pad inner face at |q| - 18 mm: gap 6 mm closed (q 0.021), 78 mm open (q 0.057). -->
+                  <!-- Wrist camera as on the real ALOHA: a D405 (58 deg vertical field of view, menagerie) on a
+                       bracket on top of the gripper, 65 mm above the jaw plane at the palm's front edge, pitched
+                       34 deg down so both fingers sit in the lower corners and the object between the jaws fills
+                       the middle of the image (ACT's camera 10 cm behind / 16 cm above the flange looked over the
+                       palm, which hid the fingers). The box behind it is the camera body (visual only). -->
+                  <geom class="visual" type="box" size="0.01 0.021 0.012" pos="0.025 0 0.062" material="dark"/>
+                  <camera name="wrist" pos="0.045 0 0.065" xyaxes="0 -1 0 0.5623 0 0.8269" fovy="58"/>
+                  <!-- Fingers slide in y; pad inner face at |q| - 28 mm: gap 58 mm open (q 0.057). The closed end
+                       stop (joint limit q 0.0285) leaves the pads 1 mm apart; the servo's range still reaches
+                       q 0.021 (ACT's scale), so it presses into the stop, and on any object >= 20 mm it is
+                       saturated at its 8 N as before: grasps are unchanged, only the empty closed gripper stops
+                       before its pads would pass through each other (they overlapped by 6 mm). -->
                   <body name="left_finger_link" pos="0.0687 0 0" gravcomp="1">
-                    <joint name="left_finger" class="finger" range="0.021 0.057"/>
+                    <joint name="left_finger" class="finger" range="0.0285 0.057"/>
                     <geom name="left_pad" class="finger" size="0.03 0.005 0.012" pos="0.025 -0.023 0" mass="0.034796"/>
                   </body>
                   <body name="right_finger_link" pos="0.0687 0 0" gravcomp="1">
-                    <joint name="right_finger" class="finger" range="-0.057 -0.021"/>
+                    <joint name="right_finger" class="finger" range="-0.057 -0.0285"/>
                     <geom name="right_pad" class="finger" size="0.03 0.005 0.012" pos="0.025 0.023 0" mass="0.034796"/>
                   </body>
                 </body>

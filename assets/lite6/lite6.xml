@@ -64,6 +64,10 @@
         <!-- armature 0.1 (the menagerie class value) + stiff limits: the 10 N air force overruns the end stops by 0.1 mm -->
         <joint type="slide" axis="0 1 0" frictionloss="0.4" damping="60" solreflimit="0.005 1" solimplimit="0.95 0.99 0.001"/>
         <geom contype="1" conaffinity="1" material="black" condim="1"/>
+        <!-- the finger's outer body (the real finger is ~10 mm thicker than its 4.4 mm pad): visual only -->
+        <default class="finger_visual">
+          <geom contype="0" conaffinity="0" group="1" mass="0" density="0"/>
+        </default>
         <!-- pads: condim 6 + torsional friction 0.05 stop a held object pivoting (grasp-stability.md §5.4) -->
         <default class="pad">
           <geom condim="6" friction="2 0.05 0.001" solref="0.005 1" solimp="0.99 0.999 0.001"/>
@@ -130,10 +134,13 @@
                   <joint name="joint6" range="-6.28319 6.28319"/>
                   <geom name="flange" type="cylinder" size="0.03 0.004" pos="0 0 -0.004" material="silver"/>
                   <site name="attachment_site" size="0.002"/>
-                  <!-- wrist camera: a D435-like RGB (fovy as gym_xarmlite6) on a bracket 7 cm behind the tool
-                       axis (toward the base at home), tilted 28 deg to look past the fingertips at the
-                       workspace. gym_xarmlite6 mounts it 10 cm ahead; from there it looks back at the robot. -->
-                  <camera name="wrist" pos="-0.07 0 0" xyaxes="0 1 0 0.881 0 -0.474" fovy="43.04"/>
+                  <!-- wrist camera: a close-range RGB (58 deg vertical field of view, as ALOHA's D405) on a
+                       bracket 6 cm behind the tool axis (toward the base at home), 3.5 cm below the flange, aimed
+                       at a point 3 cm past the fingertips: both fingers hang into the upper image (image up =
+                       away from the base at home), the cube sits between them and the table beyond is in view.
+                       gym_xarmlite6 mounts its camera 10 cm ahead looking back at the robot; the earlier view from
+                       7 cm behind the flange at 28 deg saw the 4 mm pads edge-on (1.4 % of the image at grasp). -->
+                  <camera name="wrist" pos="-0.06 0 0.035" xyaxes="0 1 0 0.7348 0 -0.6783" fovy="58"/>
                   <body name="gripper_body" gravcomp="1">
                     <inertial pos="0 0 0.026" mass="0.26" diaginertia="0.00016117 0.000118 0.00014455"/>
                     <geom name="gripper_housing" type="box" size="0.018 0.028 0.026" pos="0 0 0.026"/>
@@ -145,12 +152,14 @@
                       <joint name="left_finger" class="finger" range="-0.0081 0"/>
                       <geom name="left_finger_base" class="finger" type="box" size="0.01 0.0035 0.0034" pos="0 -0.0146 0.0037"/>
                       <geom name="left_pad" class="pad" type="box" size="0.01 0.0022 0.01" pos="0 -0.0133 0.0171"/>
+                      <geom name="left_finger_shell" class="finger_visual" type="box" size="0.01 0.005 0.0135" pos="0 -0.0205 0.0135"/>
                     </body>
                     <body name="right_finger" pos="0 0 0.054">
                       <inertial pos="0 0.01 0.01" mass="0.024" diaginertia="1.961e-6 2.274e-6 1.238e-6"/>
                       <joint name="right_finger" class="finger" range="0 0.0081"/>
                       <geom name="right_finger_base" class="finger" type="box" size="0.01 0.0035 0.0034" pos="0 0.0146 0.0037"/>
                       <geom name="right_pad" class="pad" type="box" size="0.01 0.0022 0.01" pos="0 0.0133 0.0171"/>
+                      <geom name="right_finger_shell" class="finger_visual" type="box" size="0.01 0.005 0.0135" pos="0 0.0205 0.0135"/>
                     </body>
                   </body>
                 </body>

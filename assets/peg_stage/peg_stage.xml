@@ -9,21 +9,24 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic"/>
   <visual>
-    <quality offsamples="0" shadowsize="1024"/>
+    <quality offsamples="0" shadowsize="2048"/>
     <global offwidth="640" offheight="480"/>
-    <headlight ambient="0.35 0.35 0.35" diffuse="0.4 0.4 0.4" specular="0 0 0"/>
+    <headlight ambient="0.28 0.28 0.28" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
   </visual>
 
   <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.80" rgb2="0.68 0.68 0.66" width="256" height="256" mark="edge" markrgb="0.5 0.5 0.5"/>
-    <material name="floor" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+    <!-- mid-grey floor and a grey room: the old near-white floor clipped 40 % of the tool view to white -->
+    <texture name="room" type="skybox" builtin="gradient" rgb1="0.70 0.72 0.75" rgb2="0.45 0.46 0.48" width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.58 0.58 0.56" rgb2="0.48 0.48 0.46" width="256" height="256" mark="edge" markrgb="0.40 0.40 0.40"/>
+    <material name="floor" texture="grid" texrepeat="8 8"/>
     <material name="alu" rgba="0.72 0.74 0.78 1"/>
     <material name="dark" rgba="0.18 0.19 0.22 1"/>
     <material name="carriage_x" rgba="0.85 0.35 0.25 1"/>
     <material name="carriage_y" rgba="0.30 0.65 0.35 1"/>
     <material name="carriage_z" rgba="0.25 0.45 0.85 1"/>
-    <material name="steel" rgba="0.85 0.85 0.88 1" specular="0.8" shininess="0.8"/>
-    <material name="plate" rgba="0.95 0.75 0.30 1"/>
+    <material name="steel" rgba="0.78 0.78 0.80 1" specular="0.4" shininess="0.5"/>
+    <material name="plate" rgba="0.85 0.66 0.26 1" specular="0.2"/>
+    <material name="bore" rgba="0.62 0.47 0.18 1" specular="0.2"/>
   </asset>
 
   <default>
@@ -33,13 +36,20 @@
     <default class="hole">
       <geom contype="1" conaffinity="1" condim="4" friction="0.5 0.005 0.0001" material="plate"/>
     </default>
+    <!-- the bore's 16 collision boxes are not drawn (group 3): envs/peg_stage.py adds a smooth visual
+         bore mesh (64 facets) that also closes the square opening's corners, which showed as dark notches -->
+    <default class="bore_collision">
+      <geom contype="1" conaffinity="1" condim="4" friction="0.5 0.005 0.0001" material="plate" group="3"/>
+    </default>
     <default class="axis">
       <joint type="slide" damping="5" armature="0.01" frictionloss="0.5"/>
     </default>
   </default>
 
   <worldbody>
-    <light name="key" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.7 0.7 0.7" castshadow="true"/>
+    <!-- key light: a 22 deg spot on the stage, so the 2048 shadow map's texels are ~0.3 mm on the plate
+         (the 45 deg default with a 1024 map stair-stepped the peg's shadow in the tool view) -->
+    <light name="key" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.6 0.6 0.6" cutoff="22" exponent="1" castshadow="true"/>
     <light name="fill" pos="-0.3 0.2 0.5" dir="0.5 -0.3 -0.8" diffuse="0.25 0.25 0.25" castshadow="false"/>
     <geom name="floor" type="plane" size="0.5 0.5 0.01" pos="0 0 -0.025" material="floor" contype="0" conaffinity="0"/>
 
@@ -86,22 +96,22 @@
       <geom name="plate_e" class="hole" type="box" size="0.01125 0.00750 0.0125" pos="0.01875 0 -0.0125"/>
       <geom name="plate_w" class="hole" type="box" size="0.01125 0.00750 0.0125" pos="-0.01875 0 -0.0125"/>
       <geom name="hole_floor" class="hole" type="cylinder" size="0.0088 0.0025" pos="0 0 -0.0225" rgba="0.4 0.3 0.1 1"/>
-        <geom name="ring_00" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.007500 0.000000 -0.0100" euler="0 0 0.000000"/>
-        <geom name="ring_01" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.006929 0.002870 -0.0100" euler="0 0 0.392699"/>
-        <geom name="ring_02" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.005303 0.005303 -0.0100" euler="0 0 0.785398"/>
-        <geom name="ring_03" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.002870 0.006929 -0.0100" euler="0 0 1.178097"/>
-        <geom name="ring_04" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.000000 0.007500 -0.0100" euler="0 0 1.570796"/>
-        <geom name="ring_05" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.002870 0.006929 -0.0100" euler="0 0 1.963495"/>
-        <geom name="ring_06" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.005303 0.005303 -0.0100" euler="0 0 2.356194"/>
-        <geom name="ring_07" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.006929 0.002870 -0.0100" euler="0 0 2.748894"/>
-        <geom name="ring_08" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.007500 0.000000 -0.0100" euler="0 0 3.141593"/>
-        <geom name="ring_09" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.006929 -0.002870 -0.0100" euler="0 0 3.534292"/>
-        <geom name="ring_10" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.005303 -0.005303 -0.0100" euler="0 0 3.926991"/>
-        <geom name="ring_11" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.002870 -0.006929 -0.0100" euler="0 0 4.319690"/>
-        <geom name="ring_12" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="-0.000000 -0.007500 -0.0100" euler="0 0 4.712389"/>
-        <geom name="ring_13" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.002870 -0.006929 -0.0100" euler="0 0 5.105088"/>
-        <geom name="ring_14" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.005303 -0.005303 -0.0100" euler="0 0 5.497787"/>
-        <geom name="ring_15" class="hole" type="box" size="0.00125 0.00178 0.0100" pos="0.006929 -0.002870 -0.0100" euler="0 0 5.890486"/>
+        <geom name="ring_00" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="0.007500 0.000000 -0.0100" euler="0 0 0.000000"/>
+        <geom name="ring_01" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="0.006929 0.002870 -0.0100" euler="0 0 0.392699"/>
+        <geom name="ring_02" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="0.005303 0.005303 -0.0100" euler="0 0 0.785398"/>
+        <geom name="ring_03" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="0.002870 0.006929 -0.0100" euler="0 0 1.178097"/>
+        <geom name="ring_04" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="0.000000 0.007500 -0.0100" euler="0 0 1.570796"/>
+        <geom name="ring_05" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="-0.002870 0.006929 -0.0100" euler="0 0 1.963495"/>
+        <geom name="ring_06" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="-0.005303 0.005303 -0.0100" euler="0 0 2.356194"/>
+        <geom name="ring_07" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="-0.006929 0.002870 -0.0100" euler="0 0 2.748894"/>
+        <geom name="ring_08" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="-0.007500 0.000000 -0.0100" euler="0 0 3.141593"/>
+        <geom name="ring_09" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="-0.006929 -0.002870 -0.0100" euler="0 0 3.534292"/>
+        <geom name="ring_10" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="-0.005303 -0.005303 -0.0100" euler="0 0 3.926991"/>
+        <geom name="ring_11" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="-0.002870 -0.006929 -0.0100" euler="0 0 4.319690"/>
+        <geom name="ring_12" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="-0.000000 -0.007500 -0.0100" euler="0 0 4.712389"/>
+        <geom name="ring_13" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="0.002870 -0.006929 -0.0100" euler="0 0 5.105088"/>
+        <geom name="ring_14" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="0.005303 -0.005303 -0.0100" euler="0 0 5.497787"/>
+        <geom name="ring_15" class="bore_collision" type="box" size="0.00125 0.00178 0.0100" pos="0.006929 -0.002870 -0.0100" euler="0 0 5.890486"/>
     </body>
   </worldbody>
 

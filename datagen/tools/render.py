@@ -41,6 +41,7 @@ def render_store(
     try:
         for index in range(src.n_episodes):
             data = src.get_episode(index, kept)
+            env.reset(seed=int(src.episode_meta("seed")[index]))  # the episode's randomised appearance, if any
             frames = FrameRecorder(base, len(data["physics_state"]), depth)
             for t, state in enumerate(data["physics_state"]):
                 base.set_physics_state(state)

@@ -1,0 +1,203 @@
+"""What a learner's cameras see: key frames of an expert episode, finger/object coverage, luma, cost.
+
+Used by ``bench/contact_sheet.py`` (one PNG per task: every camera at start / grasp / end, with
+the numbers) and ``tests/test_images.py`` (the thresholds of issue 12).
+
+- *Key frames*: the expert drives one episode (no rendering); ``start`` is the first state,
+  ``grasp`` the first state where the task's grasp predicate holds, ``end`` the last.
+- *Coverage*: MuJoCo's segmentation rendering gives each pixel's (object id, object type); the
+  share of a wrist image covered by that arm's finger bodies, and by the target object.
+- *Luma*: ITU-R BT.601 ``Y = 0.299 R + 0.587 G + 0.114 B``; mean over sampled episode frames and
+  the shares of near-black (< 10) and near-white (> 245) pixels.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import mujoco
+import numpy as np
+
+from datagen.pipeline.config import recording_env
+from envs.registry import get_task
+from experts import make_expert
+
+NEAR_BLACK, NEAR_WHITE = 10, 245
+LUMA_WEIGHTS = np.array([0.299, 0.587, 0.114])
+
+Predicate = Callable[[Any], bool]
+
+
+@dataclass(frozen=True)
+class WristView:
+    """A camera on an arm: the finger bodies it should see and the object it grasps."""
+
+    fingers: tuple[str, ...]
+    target: str
+    grasped: Predicate  # on the task state: this arm holds the target
+
+
+_ALOHA_FINGERS = {s: (f"{s}/left_finger_link", f"{s}/right_finger_link") for s in ("left", "right")}
+_LITE6_WRIST = {"wrist": WristView(("left_finger", "right_finger"), "cube",
+                                   lambda s: s.left_pad_contact and s.right_pad_contact)}
+#: Per task: its wrist cameras.
+WRIST_VIEWS: dict[str, dict[str, WristView]] = {
+    "insertion": {
+        "left_wrist": WristView(_ALOHA_FINGERS["left"], "socket", lambda s: s.contacts.left_touch_socket),
+        "right_wrist": WristView(_ALOHA_FINGERS["right"], "peg", lambda s: s.contacts.right_touch_peg),
+    },
+    "transfer_cube": {
+        "left_wrist": WristView(_ALOHA_FINGERS["left"], "box", lambda s: s.contacts.left_grasp_box),
+        "right_wrist": WristView(_ALOHA_FINGERS["right"], "box", lambda s: s.contacts.right_touch_box),
+    },
+    "lite6_grasp": _LITE6_WRIST,
+    "lite6_lift": _LITE6_WRIST,
+}
+#: Per task: the state that counts as "grasp" on a contact sheet (first step it holds).
+GRASP_FRAME: dict[str, Predicate] = {
+    "insertion": lambda s: s.contacts.right_touch_peg,
+    "transfer_cube": lambda s: s.contacts.right_touch_box,
+    "lite6_grasp": _LITE6_WRIST["wrist"].grasped,
+    "lite6_lift": _LITE6_WRIST["wrist"].grasped,
+    "peg_stage": lambda s: s.depth > 0.0 or s.contact,
+    "pusht": lambda s: s.coverage > 0.5,
+}
+
+
+@dataclass
+class Episode:
+    """One expert episode of ``task``: its seed, env kwargs, physics states and task states."""
+
+    task: str
+    seed: int
+    env_kwargs: dict[str, Any]
+    states: list[np.ndarray] = field(default_factory=list)
+    task_states: list[Any] = field(default_factory=list)
+    success: bool = False
+
+    def first(self, predicate: Predicate) -> int | None:
+        """Index of the first state where ``predicate`` holds."""
+        return next((t for t, s in enumerate(self.task_states) if predicate(s)), None)
+
+    def key_steps(self) -> dict[str, int]:
+        """start / grasp / end state indices (grasp falls back to the middle)."""
+        grasp = self.first(GRASP_FRAME[self.task]) if self.task in GRASP_FRAME else None
+        return {"start": 0, "grasp": len(self.states) // 2 if grasp is None else grasp, "end": len(self.states) - 1}
+
+
+def run_episode(task: str, seed: int, env_kwargs: Mapping[str, Any] | None = None) -> Episode:
+    """Drive the task's expert for one episode and keep every physics and task state."""
+    spec = get_task(task)
+    env = recording_env(spec, (), env_kwargs)
+    expert = make_expert(spec)
+    episode = Episode(task, seed, dict(env_kwargs or {}))
+    try:
+        obs, _ = env.reset(seed=seed)
+        expert.reset(env, seed)
+        base = env.unwrapped
+        for _ in range(env.spec.max_episode_steps):
+            episode.states.append(base.get_physics_state())
+            episode.task_states.append(base.task_state())
+            obs, _, terminated, truncated, info = env.step(expert.act(obs))
+            if terminated or truncated:
+                break
+        episode.states.append(base.get_physics_state())
+        episode.task_states.append(base.task_state())
+        episode.success = bool(info.get("is_success", False))
+    finally:
+        env.close()
+    return episode
+
+
+class EpisodeRenderer:
+    """Renders any camera of an episode's env at any recorded state, in RGB or segmentation."""
+
+    def __init__(self, episode: Episode, image_size: Sequence[int] | None = None) -> None:
+        kwargs = dict(episode.env_kwargs)
+        if image_size is not None:
+            kwargs["image_size"] = list(image_size)
+        self.env = recording_env(get_task(episode.task), (), kwargs)
+        self.env.reset(seed=episode.seed)  # the episode's appearance (randomisation) is set at reset
+        self.base = self.env.unwrapped
+        self.episode = episode
+        self.size = tuple(self.base.image_size)
+        self._seg: mujoco.Renderer | None = None
+
+    @property
+    def cameras(self) -> tuple[str, ...]:
+        return self.base.available_cameras()
+
+    def rgb(self, camera: str, t: int) -> np.ndarray:
+        """RGB frame of ``camera`` at state ``t``."""
+        self.base.set_physics_state(self.episode.states[t])
+        return self.base.renderer.rgb(self.base.data, camera, self.size)
+
+    def segmentation(self, camera: str, t: int) -> np.ndarray:
+        """HxW geom id per pixel (-1 where no geom) of ``camera`` at state ``t``."""
+        if self._seg is None:
+            vis = self.base.model.vis.global_
+            vis.offheight, vis.offwidth = max(vis.offheight, self.size[0]), max(vis.offwidth, self.size[1])
+            self._seg = mujoco.Renderer(self.base.model, height=self.size[0], width=self.size[1])
+            self._seg.enable_segmentation_rendering()
+        self.base.set_physics_state(self.episode.states[t])
+        self._seg.update_scene(self.base.data, camera=camera)
+        seg = self._seg.render()
+        return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
+
+    def body_share(self, camera: str, t: int, bodies: Sequence[str]) -> float:
+        """Share of ``camera``'s pixels at state ``t`` covered by geoms of ``bodies``."""
+        model = self.base.model
+        geoms = np.flatnonzero(np.isin(model.geom_bodyid, [model.body(b).id for b in bodies]))
+        return float(np.isin(self.segmentation(camera, t), geoms).mean())
+
+    def frame_ms(self, camera: str, repeats: int = 10) -> float:
+        """Median wall time of one RGB frame of ``camera`` (ms), after a warm-up frame."""
+        self.rgb(camera, 0)
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            self.base.renderer.rgb(self.base.data, camera, self.size)
+            times.append(time.perf_counter() - start)
+        return 1e3 * float(np.median(times))
+
+    def close(self) -> None:
+        if self._seg is not None:
+            self._seg.close()
+        self.env.close()
+
+
+def luma(image: np.ndarray) -> np.ndarray:
+    """BT.601 luma (0..255) of an RGB uint8 image."""
+    return image.astype(np.float32) @ LUMA_WEIGHTS.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class LumaStats:
+    mean: float
+    near_black: float  # share of pixels with luma < NEAR_BLACK
+    near_white: float  # share with luma > NEAR_WHITE
+
+
+def luma_stats(frames: Sequence[np.ndarray]) -> LumaStats:
+    """Mean luma and clipped shares over ``frames``."""
+    y = np.stack([luma(f) for f in frames])
+    return LumaStats(float(y.mean()), float((y < NEAR_BLACK).mean()), float((y > NEAR_WHITE).mean()))
+
+
+def episode_luma(renderer: EpisodeRenderer, camera: str, n_frames: int = 6) -> LumaStats:
+    """:func:`luma_stats` over ``n_frames`` evenly spaced states of the episode."""
+    steps = np.linspace(0, len(renderer.episode.states) - 1, n_frames).round().astype(int)
+    return luma_stats([renderer.rgb(camera, int(t)) for t in steps])
+
+
+def wrist_coverage(renderer: EpisodeRenderer, camera: str) -> dict[str, float]:
+    """Finger share at the start (gripper as it starts) and finger / target share at grasp time."""
+    view = WRIST_VIEWS[renderer.episode.task][camera]
+    grasp = renderer.episode.first(view.grasped)
+    out = {"fingers_start": renderer.body_share(camera, 0, view.fingers)}
+    if grasp is not None:
+        out["fingers_grasp"] = renderer.body_share(camera, grasp, view.fingers)
+        out["target_grasp"] = renderer.body_share(camera, grasp, (view.target,))
+    return out

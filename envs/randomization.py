@@ -1,0 +1,216 @@
+"""Domain randomisation, off by default: ``randomize=("light", "color", "texture", "camera", "physics", "start")``.
+
+Every value is drawn in ``reset`` from generators seeded with ``[seed, RANDOMIZE_SEED_TAG, group]``,
+one per group, so the values are a deterministic function of the episode seed and the env kwargs
+(an open-loop replay from ``reset(seed)`` sees the same scene, and enabling one group never
+changes another's draws). The task's own initial-state draws (``env.np_random``) are untouched.
+Before each draw the model is put back to its compiled (nominal) values, so nothing accumulates.
+
+Groups (ranges are module constants below):
+
+- ``light``: every light's position, direction and diffuse intensity; the headlight's ambient and
+  diffuse intensity.
+- ``color``: every material's and every material-less visible geom's RGB (per-channel gain and
+  overall brightness).
+- ``texture``: every 2-D texture is replaced by a procedural pattern (checker, stripes or noise)
+  in two colours near the texture's mean colour; uploaded to the renderers' GL contexts.
+- ``camera``: every camera's position (world cameras more than body-mounted ones), orientation
+  (small rotation) and perspective field of view.
+- ``physics``: mass (and inertia) and sliding friction of the task's free objects, and the size of
+  the ones the task marks as resizable (the task's hook may add more, e.g. stage imprecision).
+- ``start``: the task's hook perturbs the robot's initial joint configuration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable, Sequence
+
+import mujoco
+import numpy as np
+
+from envs.errors import TaskConfigError
+
+GROUPS = ("light", "color", "texture", "camera", "physics", "start")
+RANDOMIZE_SEED_TAG = 0xD0AA  # separates these draws from the env's and the noise's streams
+
+LIGHT_POS_M = 0.15  # uniform +- per axis
+LIGHT_DIR_SIGMA = 0.1  # Gaussian added to the unit direction, renormalised
+LIGHT_GAIN = (0.8, 1.2)  # diffuse and headlight intensity factors
+COLOR_CHANNEL_GAIN = (0.85, 1.15)
+COLOR_BRIGHTNESS = (0.85, 1.15)
+COLOR_MAX = 0.9  # no randomised colour brighter than this (keeps lit surfaces off white)
+TEXTURE_COLOR_GAIN = (0.7, 1.15)
+CAMERA_POS_WORLD_M = 0.02  # uniform +- per axis, cameras fixed in the world
+CAMERA_POS_BODY_M = 0.004  # cameras riding a robot link
+CAMERA_ROT_RAD = np.deg2rad(2.0)  # uniform +- about each axis
+CAMERA_FOVY_GAIN = (0.95, 1.05)
+MASS_GAIN = (0.7, 1.3)
+FRICTION_GAIN = (0.8, 1.2)
+SIZE_GAIN = (0.95, 1.05)
+
+
+def parse_randomize(value: str | Iterable[str] | None) -> tuple[str, ...]:
+    """``None``/``""`` -> (); ``"all"`` -> every group; ``"light,color"`` or a sequence -> those, in GROUPS order."""
+    if value is None:
+        return ()
+    names = [v.strip() for v in (value.split(",") if isinstance(value, str) else value) if v.strip()]
+    if names == ["all"]:
+        return GROUPS
+    unknown = sorted(set(names) - set(GROUPS))
+    if unknown:
+        raise TaskConfigError(f"unknown randomisation group(s) {unknown}; choose from {list(GROUPS)} or 'all'")
+    return tuple(g for g in GROUPS if g in names)
+
+
+def group_rng(seed: int, group: str) -> np.random.Generator:
+    """The generator of one group for one episode seed."""
+    return np.random.default_rng([int(seed), RANDOMIZE_SEED_TAG, GROUPS.index(group)])
+
+
+@dataclass(frozen=True)
+class PhysicsScope:
+    """What ``physics`` may change: free objects (mass, friction) and, of those, resizable box geoms."""
+
+    bodies: tuple[str, ...] = ()
+    resizable_geoms: tuple[str, ...] = ()
+
+
+def _rounded(values: np.ndarray) -> list[float]:
+    return [float(v) for v in np.round(np.asarray(values, dtype=np.float64).ravel(), 6)]
+
+
+class Randomizer:
+    """Applies the chosen groups to one model; keeps its nominal values to restore before each draw."""
+
+    def __init__(self, model: mujoco.MjModel, groups: Sequence[str], physics: PhysicsScope) -> None:
+        self.model = model
+        self.groups = tuple(groups)
+        self.physics = physics
+        m = model
+        self._nominal = {name: getattr(m, name).copy() for name in (
+            "light_pos", "light_dir", "light_diffuse", "mat_rgba", "geom_rgba", "cam_pos", "cam_quat", "cam_fovy",
+            "body_mass", "body_inertia", "geom_friction", "geom_size", "geom_rbound", "geom_aabb", "tex_data")}
+        self._headlight = (m.vis.headlight.ambient.copy(), m.vis.headlight.diffuse.copy())
+        self._textures = [t for t in range(m.ntex) if m.tex_type[t] == mujoco.mjtTexture.mjTEXTURE_2D]
+        self._color_geoms = [g for g in range(m.ngeom)
+                             if m.geom_matid[g] < 0 and m.geom_rgba[g, 3] > 0 and m.geom_group[g] < 3]
+        self._body_ids = [m.body(b).id for b in physics.bodies]
+        self._resizable = [m.geom(g).id for g in physics.resizable_geoms]
+        self.changed_textures: list[int] = []
+
+    def restore(self) -> None:
+        """Put every randomised field back to its compiled value."""
+        for name, value in self._nominal.items():
+            getattr(self.model, name)[:] = value
+        self.model.vis.headlight.ambient[:], self.model.vis.headlight.diffuse[:] = self._headlight
+
+    def apply(self, seed: int) -> dict[str, Any]:
+        """Restore, then draw and apply every chosen model-level group; returns the values drawn."""
+        self.restore()
+        self.changed_textures = []
+        values: dict[str, Any] = {}
+        for group in self.groups:
+            draw = getattr(self, f"_{group}", None)
+            if draw is not None:
+                values[group] = draw(group_rng(seed, group))
+        return values
+
+    # ------------------------------------------------------------ groups
+    def _light(self, rng: np.random.Generator) -> dict[str, Any]:
+        m, out = self.model, {}
+        for i in range(m.nlight):
+            m.light_pos[i] += rng.uniform(-LIGHT_POS_M, LIGHT_POS_M, 3)
+            direction = m.light_dir[i] + rng.normal(0.0, LIGHT_DIR_SIGMA, 3)
+            direction[2] = min(direction[2], -0.3)  # keep every light pointing down at the scene
+            m.light_dir[i] = direction / np.linalg.norm(direction)
+            m.light_diffuse[i] *= rng.uniform(*LIGHT_GAIN)
+            out[m.light(i).name or f"light{i}"] = {"pos": _rounded(m.light_pos[i]), "dir": _rounded(m.light_dir[i]),
+                                                  "diffuse": _rounded(m.light_diffuse[i])}
+        head = m.vis.headlight
+        head.ambient[:] = head.ambient * rng.uniform(*LIGHT_GAIN)
+        head.diffuse[:] = head.diffuse * rng.uniform(*LIGHT_GAIN)
+        out["headlight"] = {"ambient": _rounded(head.ambient), "diffuse": _rounded(head.diffuse)}
+        return out
+
+    def _jitter_rgb(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        gain = rng.uniform(*COLOR_CHANNEL_GAIN, 3) * rng.uniform(*COLOR_BRIGHTNESS)
+        return np.clip(rgb * gain, 0.0, max(COLOR_MAX, float(rgb.max())))
+
+    def _color(self, rng: np.random.Generator) -> dict[str, Any]:
+        m, out = self.model, {}
+        for i in range(m.nmat):
+            m.mat_rgba[i, :3] = self._jitter_rgb(m.mat_rgba[i, :3], rng)
+            out[f"material:{m.material(i).name or i}"] = _rounded(m.mat_rgba[i, :3])
+        for g in self._color_geoms:
+            m.geom_rgba[g, :3] = self._jitter_rgb(m.geom_rgba[g, :3], rng)
+            out[f"geom:{m.geom(g).name or g}"] = _rounded(m.geom_rgba[g, :3])
+        return out
+
+    def _texture(self, rng: np.random.Generator) -> dict[str, Any]:
+        m, out = self.model, {}
+        for t in self._textures:
+            h, w, c = int(m.tex_height[t]), int(m.tex_width[t]), int(m.tex_nchannel[t])
+            adr = int(m.tex_adr[t])
+            pixels = m.tex_data[adr : adr + h * w * c].reshape(h, w, c)
+            mean = pixels[..., :3].reshape(-1, 3).mean(0) / 255.0
+            colors = np.stack([np.clip(mean * rng.uniform(*TEXTURE_COLOR_GAIN, 3), 0, max(COLOR_MAX, mean.max()))
+                               for _ in range(2)])
+            kind = ("checker", "stripes", "noise")[int(rng.integers(3))]
+            cells = int(rng.integers(2, 9))
+            yy, xx = np.mgrid[0:h, 0:w]
+            if kind == "checker":
+                mask = ((yy * cells // h) + (xx * cells // w)) % 2
+            elif kind == "stripes":
+                mask = (xx * cells // w) % 2
+            else:
+                coarse = rng.random((cells, cells))
+                mask = coarse[yy * cells // h, xx * cells // w]
+            rgb = colors[0] + (colors[1] - colors[0]) * mask[..., None]
+            pixels[..., :3] = np.round(255 * rgb).astype(np.uint8)
+            self.changed_textures.append(t)
+            out[m.texture(t).name or f"texture{t}"] = {"kind": kind, "cells": cells, "colors": _rounded(colors)}
+        return out
+
+    def _camera(self, rng: np.random.Generator) -> dict[str, Any]:
+        m, out = self.model, {}
+        for i in range(m.ncam):
+            on_world = m.cam_bodyid[i] == 0
+            reach = CAMERA_POS_WORLD_M if on_world else CAMERA_POS_BODY_M
+            m.cam_pos[i] += rng.uniform(-reach, reach, 3)
+            turn = np.empty(4)
+            mujoco.mju_axisAngle2Quat(turn, *_axis_angle(rng.uniform(-CAMERA_ROT_RAD, CAMERA_ROT_RAD, 3)))
+            quat = np.empty(4)
+            mujoco.mju_mulQuat(quat, m.cam_quat[i], turn)
+            m.cam_quat[i] = quat
+            if m.cam_projection[i] == mujoco.mjtProjection.mjPROJ_PERSPECTIVE:
+                m.cam_fovy[i] *= rng.uniform(*CAMERA_FOVY_GAIN)
+            out[m.camera(i).name] = {"pos": _rounded(m.cam_pos[i]), "quat": _rounded(m.cam_quat[i]),
+                                     "fovy": round(float(m.cam_fovy[i]), 4)}
+        return out
+
+    def _physics(self, rng: np.random.Generator) -> dict[str, Any]:
+        m, out = self.model, {}
+        for b in self._body_ids:
+            mass = rng.uniform(*MASS_GAIN)
+            friction = rng.uniform(*FRICTION_GAIN)
+            m.body_mass[b] *= mass
+            m.body_inertia[b] *= mass
+            geoms = np.flatnonzero(m.geom_bodyid == b)
+            m.geom_friction[geoms, 0] *= friction
+            out[m.body(b).name] = {"mass_kg": round(float(m.body_mass[b]), 6),
+                                   "friction": round(float(m.geom_friction[geoms[0], 0]), 6)}
+        for g in self._resizable:
+            scale = rng.uniform(*SIZE_GAIN)
+            m.geom_size[g] *= scale
+            m.geom_rbound[g] *= scale
+            m.geom_aabb[g] *= scale
+            out[f"size:{m.geom(g).name}"] = _rounded(m.geom_size[g])
+        return out
+
+
+def _axis_angle(rotvec: np.ndarray) -> tuple[np.ndarray, float]:
+    angle = float(np.linalg.norm(rotvec))
+    if angle == 0.0:
+        return np.array([1.0, 0.0, 0.0]), 0.0
+    return rotvec / angle, angle
