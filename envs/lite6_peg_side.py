@@ -202,9 +202,10 @@ def build_peg_side_spec() -> mujoco.MjSpec:
                      friction=[0.5, 0.005, 0.0001], contype=1, conaffinity=3)
         box.add_geom(name=f"hole_liner_{wall}", type=box_geom, size=[0.05, 0.01, 0.0005], material="hole",
                      contype=0, conaffinity=0)
-    # hand: on the flange bracket 6 cm behind the tool axis and 1 cm up, looking 50 deg down past the
-    # fingertips along tool +x (where the peg head points once grasped). base: third person from the
-    # peg's side of the table, facing the hole, ManiSkill's 90 deg field of view.
+    # hand: beside the gripper housing, outside the right finger's stroke, looking down and forward along
+    # tool +x (where the held peg's head points): the right finger, the peg and the hole ahead are in view
+    # (the housing hides the pads from a camera in front of it, the peg hides the hole from one above it).
+    # base: third person from the peg's side of the table, facing the hole's side of the box.
     spec.body("gripper_body").add_camera(name="hand", pos=HAND_CAMERA_POS, fovy=HAND_CAMERA_FOVY,
                                          xyaxes=look_at_xyaxes(HAND_CAMERA_POS, HAND_CAMERA_TARGET, (1, 0, 0)))
     spec.worldbody.add_camera(name="base", pos=BASE_CAMERA_EYE, fovy=BASE_CAMERA_FOVY,
