@@ -20,9 +20,29 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from state_chunks import ChunkPolicy, Config, cli, train as train_core  # noqa: E402
+from state_chunks import ChunkPolicy, Config, Features, cli, to_relative, train as train_core  # noqa: E402
 
 GRIPPER_ONE_HOT = (6, 7, 8)  # agent_pos dims: open / off / close
+QUAT = slice(12, 16)  # cube quaternion wxyz in the per-frame observation (9 agent_pos + 3 position)
+
+
+class CubeYaw(Features):
+    """Raw window + the cube's yaw modulo the 90 deg symmetry of a cube face grasp (sin 4y, cos 4y)
+    per frame; joint targets relative to the latest measured joints (gripper absolute)."""
+
+    def obs(self, obs: np.ndarray) -> np.ndarray:
+        q = obs[..., QUAT]
+        yaw = 2.0 * np.arctan2(q[..., 3], q[..., 0])  # the cube only turns about z on the table
+        extra = np.stack([np.sin(4 * yaw), np.cos(4 * yaw)], -1)
+        return np.concatenate([obs, extra], -1).reshape(len(obs), -1).astype(np.float32)
+
+    def act_to(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
+        return to_relative(obs, act, 6)
+
+    def act_from(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
+        out = act.copy()
+        out[..., :6] += obs[:, -1:, :6]
+        return out
 
 
 class Lite6ChunkPolicy(ChunkPolicy):
@@ -34,18 +54,20 @@ class Lite6ChunkPolicy(ChunkPolicy):
 
 def load(checkpoint: str, n_action_steps: int | None = None, ensemble: float | None = None) -> Lite6ChunkPolicy:
     """Policy factory for ``datagen eval --policy bench/learners/lite6_grasp.py:load``."""
-    return Lite6ChunkPolicy(checkpoint, n_action_steps=n_action_steps, ensemble=ensemble)
+    return Lite6ChunkPolicy(checkpoint, n_action_steps=n_action_steps, ensemble=ensemble, features=CubeYaw())
 
 
-def train(data: str, out: str, **overrides) -> dict:
-    """Train the Lite6 chunk MLP on a ``datagen run --task lite6_grasp`` store."""
+def train(data: str, out: str, yaw_features: bool = False, **overrides) -> dict:
+    """Train the Lite6 chunk MLP on a ``datagen run --task lite6_grasp`` store (``yaw_features``: see CubeYaw)."""
     overrides.setdefault("discrete_obs_dims", list(GRIPPER_ONE_HOT))
     cfg = Config(rel_dims=6, **overrides)
-    return train_core(data, out, cfg)
+    if yaw_features and cfg.relative:
+        raise SystemExit("--yaw-features already predicts joints relative to the measured ones: drop --relative")
+    return train_core(data, out, cfg, features=CubeYaw() if yaw_features else None)
 
 
 def main(argv: list[str] | None = None) -> None:
-    cli(argv, train, __doc__, "data/lite6_grasp.zarr", "data/lite6_chunks.pt")
+    cli(argv, train, __doc__, "data/lite6_grasp.zarr", "data/lite6_chunks.pt", extra_flags=("yaw_features",))
 
 
 if __name__ == "__main__":
