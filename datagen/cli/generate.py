@@ -66,6 +66,7 @@ def run(
     noise: Optional[float] = typer.Option(None, "--noise", help="Execution noise sigma (action units); clean labels kept."),
     depth: bool = typer.Option(False, "--depth", help="Also store depth images (metres)."),
     image_quality: Optional[str] = typer.Option(None, "--image-quality", help="scene (default), fast (no shadows) or high (4x MSAA)."),
+    randomize: Optional[str] = typer.Option(None, "--randomize", help="Domain randomisation groups, comma-separated: light,color,texture,camera,physics,start, or all (default none). Drawn from each episode's seed."),
     zarr_format: int = typer.Option(3, "--zarr-format", help="3 (default) or 2 for readers pinned to zarr<3."),
     image_codec: Optional[str] = typer.Option(None, "--image-codec", help="lz4 (default, fast writes) or zstd (about 40 % smaller)."),
     resume: bool = typer.Option(False, "--resume", help="Continue an existing store up to N episodes."),
@@ -80,6 +81,7 @@ def run(
     from datagen.pipeline.config import GenerationConfig
     from datagen.pipeline.factory import check_run_settings, generate, prepare_output
     from datagen.store.format import EpisodeStore
+    from envs.randomization import parse_randomize
     from envs.registry import get_task
 
     spec = get_task(task)
@@ -91,6 +93,9 @@ def run(
         "mode": mode or stored_kwargs.get("mode", "random"),
         "image_quality": image_quality or stored_kwargs.get("image_quality", "scene"),
     }
+    groups = list(parse_randomize(randomize)) if randomize is not None else stored_kwargs.get("randomize", [])
+    if groups:
+        env_kwargs["randomize"] = groups
     size = parse_image_size(image_size)
     if size is not None:
         env_kwargs["image_size"] = list(size)

@@ -1,0 +1,75 @@
+"""Domain randomisation (envs/randomization.py): off by default, a function of the seed, exact replay."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs  # noqa: F401
+from envs.errors import TaskConfigError
+from envs.randomization import GROUPS, parse_randomize
+
+SIZE = (48, 64)
+
+
+def make(env_id: str, **kwargs):
+    return gym.make(env_id, obs_type="pixels_agent_pos", image_size=SIZE, **kwargs)
+
+
+def test_parse_randomize():
+    assert parse_randomize(None) == ()
+    assert parse_randomize("") == ()
+    assert parse_randomize("all") == GROUPS
+    assert parse_randomize("start,light") == ("light", "start")
+    assert parse_randomize(["camera"]) == ("camera",)
+    with pytest.raises(TaskConfigError):
+        parse_randomize("lights")
+
+
+@pytest.mark.parametrize("env_id", ["datagen/AlohaTransferCube-v0", "datagen/Lite6Grasp-v0",
+                                    "datagen/PegStage-v0", "datagen/PushT-v0"])
+def test_same_seed_same_scene_other_seed_other_scene(env_id):
+    env = make(env_id, randomize="all")
+    first, _ = env.reset(seed=5)
+    values = env.unwrapped.randomization()
+    other, _ = env.reset(seed=6)
+    again, _ = env.reset(seed=5)  # after another episode: nothing accumulates
+    fresh, _ = make(env_id, randomize="all").reset(seed=5)  # a new process-like env
+    assert env.unwrapped.randomization() == values and values["seed"] == 5
+    for cam in first["pixels"]:
+        assert np.array_equal(first["pixels"][cam], again["pixels"][cam])
+        assert np.array_equal(first["pixels"][cam], fresh["pixels"][cam])
+        assert not np.array_equal(first["pixels"][cam], other["pixels"][cam])
+    assert np.array_equal(first["agent_pos"], fresh["agent_pos"])
+
+
+def test_off_by_default_leaves_the_model_and_the_episode_alone():
+    plain, drawn = make("datagen/Lite6Grasp-v0"), make("datagen/Lite6Grasp-v0", randomize="light,color")
+    a, _ = plain.reset(seed=3)
+    b, _ = drawn.reset(seed=3)
+    assert plain.unwrapped.randomization() == {}
+    # appearance only: the task's own initial state is the same
+    assert np.array_equal(a["agent_pos"], b["agent_pos"])
+    assert np.array_equal(plain.unwrapped.environment_state(), drawn.unwrapped.environment_state())
+
+
+def test_start_and_physics_stay_near_nominal():
+    env = make("datagen/Lite6Grasp-v0", randomize="start,physics")
+    env.reset(seed=1)
+    values = env.unwrapped.randomization()
+    assert np.max(np.abs(np.array(values["start"]["arm"]) - envs.lite6.HOME_QPOS)) <= 0.1
+    cube = env.unwrapped.model.geom("cube").id
+    half = env.unwrapped.model.geom_size[cube, 2]
+    assert 0.95 * 0.014 <= half <= 1.05 * 0.014
+    assert env.unwrapped.data.qpos[env.unwrapped._cube_qpos + 2] == half  # spawned resting on the table
+
+
+def test_randomized_store_verifies_with_images(cli, tmp_path):
+    store = tmp_path / "peg.zarr"
+    cli("run", "--task", "peg_stage", "--n", "2", "--out", str(store), "--image-size", "48x64",
+        "--randomize", "all", check=True)
+    result = cli("verify", str(store), "--images", check=True)
+    assert "verified 2/2" in result.stdout
+    info = cli("info", str(store), check=True)
+    assert "randomize" in info.stdout
