@@ -43,7 +43,7 @@ from gymnasium import spaces
 import assets
 from envs.base import MujocoTaskEnv
 from envs.lite6 import (ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN_M, GRIPPER_CTRL, HOME_QPOS, OPEN, SCENE_XML,
-                        gripper_state_of_command)
+                        START_JOINT_NOISE_RAD, gripper_state_of_command)
 from envs.registry import TaskSpec, register_task
 from envs.state import ArmState, Pose, TaskState
 
@@ -290,6 +290,13 @@ class Lite6PegInsertionSideEnv(MujocoTaskEnv):
         self.data.qpos[self._finger_qpos] = [-FINGER_OPEN_M, FINGER_OPEN_M]
         self.data.ctrl[self._arm_actuators] = HOME_QPOS
         self.data.ctrl[self._gripper_actuator] = GRIPPER_CTRL[OPEN]
+
+    def _randomize_start(self, rng: np.random.Generator) -> dict[str, Any]:
+        """``randomize=("start",)``: arm joints (and servo targets) uniform within the Lite6 tasks' spread of home."""
+        q = HOME_QPOS + rng.uniform(-START_JOINT_NOISE_RAD, START_JOINT_NOISE_RAD, len(ARM_JOINTS))
+        self.data.qpos[self._arm_qpos] = q
+        self.data.ctrl[self._arm_actuators] = q
+        return {"arm": [round(float(v), 6) for v in q]}
 
     # ------------------------------------------------------------- readings
     def joint_positions(self) -> np.ndarray:

@@ -125,9 +125,10 @@ def test_peg_rests_on_the_table_and_the_hole_frame_is_the_entrance() -> None:
 
 
 # ---------------------------------------------------------------- expert
-@pytest.mark.parametrize(("mode", "seed"), [("fixed", 0), ("random", 1), ("random", 2)])
-def test_expert_inserts_the_peg(mode: str, seed: int) -> None:
-    env = make(mode=mode)
+@pytest.mark.parametrize(("mode", "seed", "randomize"), [("fixed", 0, None), ("random", 1, None), ("random", 2, None),
+                                                    ("random", 4, ("start",))])
+def test_expert_inserts_the_peg(mode: str, seed: int, randomize) -> None:
+    env = make(mode=mode, randomize=randomize)
     rewards, info = run_expert(env, seed)
     assert info["is_success"] and rewards[-1] == 5.0
     state = env.unwrapped.task_state()
