@@ -12,7 +12,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
-    <quality offsamples="0" shadowsize="2048"/>
+    <quality offsamples="0" shadowsize="1024"/>
     <global offwidth="640" offheight="480" azimuth="90" elevation="-30"/>
     <headlight ambient="0.32 0.32 0.32" diffuse="0.35 0.35 0.35" specular="0 0 0"/>
   </visual>
@@ -30,9 +30,10 @@
   </asset>
 
   <worldbody>
-    <!-- key light over the table (the one shadow caster; a spot with a cutoff that just covers the
-         table keeps the 2048 shadow map's texels ~1 mm, see the rendering note above), fill from the front -->
-    <light name="top" pos="0 0.5 1.6" dir="0 0 -1" diffuse="0.55 0.55 0.55" cutoff="35" exponent="1" castshadow="true"/>
+    <!-- key light over the table, the one shadow caster: a 24 deg spot that just covers the table, so
+         the 1024 shadow map's texels are ~1.4 mm there (the 45 deg default: 3 mm, stair-stepped shadow
+         edges); the peaked cone (exponent 8) fades toward the table's corners. Fill from the front. -->
+    <light name="top" pos="0 0.6 1.6" dir="0 0 -1" diffuse="0.6 0.6 0.6" cutoff="24" exponent="8" castshadow="true"/>
     <light name="fill" pos="0 -0.6 1.0" dir="0 0.6 -0.8" diffuse="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="2 2 0.05" pos="0 0.6 -0.75" material="floor" contype="0" conaffinity="0"/>
 

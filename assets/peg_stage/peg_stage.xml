@@ -9,7 +9,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic"/>
   <visual>
-    <quality offsamples="0" shadowsize="2048"/>
+    <quality offsamples="0" shadowsize="1024"/>
     <global offwidth="640" offheight="480"/>
     <headlight ambient="0.28 0.28 0.28" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
   </visual>
@@ -47,9 +47,10 @@
   </default>
 
   <worldbody>
-    <!-- key light: a 22 deg spot on the stage, so the 2048 shadow map's texels are ~0.3 mm on the plate
-         (the 45 deg default with a 1024 map stair-stepped the peg's shadow in the tool view) -->
-    <light name="key" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.6 0.6 0.6" cutoff="22" exponent="1" castshadow="true"/>
+    <!-- key light: a 16 deg spot on the stage (radius ~0.2 m), so the 1024 shadow map's texels are
+         ~0.4 mm on the plate (the 45 deg default stair-stepped the peg's shadow in the tool view);
+         exponent 6 fades it before the edge of the cone. -->
+    <light name="key" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.65 0.65 0.65" cutoff="16" exponent="6" castshadow="true"/>
     <light name="fill" pos="-0.3 0.2 0.5" dir="0.5 -0.3 -0.8" diffuse="0.25 0.25 0.25" castshadow="false"/>
     <geom name="floor" type="plane" size="0.5 0.5 0.01" pos="0 0 -0.025" material="floor" contype="0" conaffinity="0"/>
 
