@@ -21,7 +21,7 @@ def list_tasks() -> None:
 
     table = Table(title="mujoco-datagen tasks")
     columns = ("task", "gym id", "robot / scene", "action", "agent_pos", "env state", "fps", "steps", "cameras",
-               "expert options")
+               "image size", "expert options")
     for column in columns:
         table.add_column(column)
     for spec in TASKS.values():
@@ -29,7 +29,7 @@ def list_tasks() -> None:
             env = recording_env(spec, spec.default_cameras)
             options = ", ".join(f"{k}={v}" for k, v in expert_options(spec).items()) or "-"
         except Exception as exc:  # keep listing the others; say why this one is unavailable
-            table.add_row(spec.name, spec.env_id, spec.robot, escape(f"unavailable: {exc}"), *[""] * 6)
+            table.add_row(spec.name, spec.env_id, spec.robot, escape(f"unavailable: {exc}"), *[""] * 7)
             continue
         base = env.unwrapped
         table.add_row(
@@ -37,11 +37,12 @@ def list_tasks() -> None:
             str(base.agent_pos().shape[0]), str(base.environment_state().shape[0]),
             str(base.metadata["render_fps"]), str(env.spec.max_episode_steps),
             ", ".join(f"[b]{c}[/b]" if c in spec.default_cameras else c for c in base.available_cameras()),
-            options,
+            "x".join(map(str, base.image_size)), options,
         )
         env.close()
     out_console.print(table)
-    out_console.print("Default cameras in bold.")
+    out_console.print("Default cameras in bold; every camera renders at the image size (HEIGHTxWIDTH, "
+                      "--image-size to change it; README: sizes that keep the key objects above 10x10 px).")
 
 
 def _space_shape(space) -> str:
@@ -111,7 +112,7 @@ def run(
         expert_options={**stored.get("expert_options", {}), **parse_options(expert_option)},
         record_until=record_until or stored.get("record_until", "success"),
     )
-    store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format)
+    store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format, backend=backend)
     progress = Progress(
         TextColumn(f"[bold]{spec.name}[/bold]"), BarColumn(), TextColumn("{task.completed}/{task.total} verified"),
         TextColumn("{task.fields[attempted]} attempted"), TextColumn("yield {task.fields[yield_pct]:.0f}%"),

@@ -10,6 +10,7 @@ import numpy as np
 
 from datagen.pipeline.config import GenerationConfig, recording_env
 from datagen.pipeline.rollout import Rollout, compare_states, replay_actions, run_expert
+from datagen.pipeline.sinks import EpisodeHandle, EpisodeSink, Streamed
 from datagen.store.format import depth_key, image_key
 from experts import make_expert
 
@@ -26,16 +27,21 @@ class AttemptResult:
     reason: str = ""
     n_steps: int = 0
     episode_return: float = 0.0
-    data: dict[str, np.ndarray] | None = None
+    data: dict[str, np.ndarray] | None = None  # per-step arrays (frames too unless ``episode`` holds them)
+    episode: EpisodeHandle | None = None  # where a sink put the frames (or the whole episode)
     timings: dict[str, float] = field(default_factory=dict)
 
 
 class AttemptRunner:
-    """Owns a rollout env, a separate replay env and the expert of one worker."""
+    """Owns a rollout env, a separate replay env and the expert of one worker.
 
-    def __init__(self, config: GenerationConfig) -> None:
+    With a ``sink`` the replay streams its frames there (bounded memory) and a verified result
+    carries the sink's handle; without one the result holds the whole episode."""
+
+    def __init__(self, config: GenerationConfig, sink: EpisodeSink | None = None) -> None:
         spec = config.spec
         self.config = config
+        self._sink = sink
         self._rollout_env = recording_env(spec, (), config.env_kwargs)
         self._replay_env = recording_env(spec, config.cameras, config.env_kwargs)
         self._expert = make_expert(spec, config.expert_options)
@@ -49,18 +55,25 @@ class AttemptRunner:
         timings = {"rollout_s": t1 - t0}
         if not rollout.success:
             return AttemptResult(attempt, seed, False, "expert did not succeed", len(rollout.actions), timings=timings)
+        frames = self._sink.begin(attempt) if self._sink is not None else None
         replay = replay_actions(self._replay_env, seed, rollout.actions, depth=self.config.depth,
-                                until_max_steps=self.config.until_max_steps)
+                                until_max_steps=self.config.until_max_steps, sink=frames)
         timings["replay_s"] = time.perf_counter() - t1
         mismatch = compare_states(rollout.physics_states, replay.physics_states)
         if mismatch is None and not replay.success:
             mismatch = "open-loop replay did not succeed"
         if mismatch is not None:
+            if self._sink is not None:
+                self._sink.discard()
             return AttemptResult(attempt, seed, False, mismatch, len(rollout.actions), timings=timings)
-        return AttemptResult(
-            attempt, seed, True, "", len(rollout.actions), float(replay.rewards.sum()),
-            data=episode_arrays(rollout, replay), timings=timings,
-        )
+        data, episode = episode_arrays(rollout, replay), None
+        episode_return = float(replay.rewards.sum())
+        if self._sink is not None:
+            meta = {"seed": seed, "success": True, "return": episode_return, "attempt": attempt}
+            episode = self._sink.keep(data, meta)
+            data = data if isinstance(episode, Streamed) else None  # else the worker's store has it
+        return AttemptResult(attempt, seed, True, "", len(rollout.actions), episode_return,
+                             data=data, episode=episode, timings=timings)
 
     @property
     def expert(self) -> Any:

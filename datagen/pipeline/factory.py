@@ -5,6 +5,7 @@ from __future__ import annotations
 import collections
 import datetime
 import math
+import shutil
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -18,7 +19,10 @@ from datagen.errors import ConfigError, StoreError
 from datagen.store.format import IMAGE_CODECS, EpisodeStore
 from experts import expert_options
 from datagen.pipeline.workers import check_workers, iter_attempts
+from datagen.pipeline.sinks import EpisodeSink, Sharded, ShardSink, SpoolSink
 from datagen.pipeline.writer import BackgroundWriter
+from datagen.store import durable
+from datagen.store.sharded import ShardedDataset, is_sharded
 
 #: Root attributes that must agree for ``--resume`` to continue a store.
 #: Largest image side accepted (MuJoCo's offscreen buffer grows to it; beyond is a typo, not a camera).
@@ -141,12 +145,16 @@ def _version(package: str) -> str:
 
 
 def open_output(config: GenerationConfig, out: Path, resume: bool, overwrite: bool, zarr_format: int,
-                described: dict[str, Any]) -> EpisodeStore:
-    """Create the output store, or reopen it for ``resume`` after checking it matches."""
+                described: dict[str, Any], sharded: bool = False) -> EpisodeStore | ShardedDataset:
+    """Create the output store (a sharded dataset if ``sharded``), or reopen it for ``resume``
+    after checking it matches."""
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite exclude each other")
     if resume and out.exists():
-        store = EpisodeStore.open(out, mode="r+")
+        if sharded != is_sharded(out):
+            raise StoreError(f"cannot resume {out} with this backend: it is {'' if is_sharded(out) else 'not '}a "
+                             "sharded dataset (--backend ray writes one)")
+        store = ShardedDataset.open(out) if sharded else EpisodeStore.open(out, mode="r+")
         wanted = store_attrs(config, described)
         for key in RESUME_KEYS:
             # Stores written before expert options existed ran the spec's defaults.
@@ -156,6 +164,8 @@ def open_output(config: GenerationConfig, out: Path, resume: bool, overwrite: bo
         return store
     if zarr_format not in (2, 3):
         raise ConfigError(f"--zarr-format must be 2 or 3, got {zarr_format}")
+    if sharded:
+        return ShardedDataset.create(out, store_attrs(config, described), zarr_format=zarr_format, overwrite=overwrite)
     return EpisodeStore.create(out, store_attrs(config, described), zarr_format=zarr_format, overwrite=overwrite)
 
 
@@ -169,14 +179,46 @@ def _normalise(value: Any) -> Any:
 
 
 def prepare_output(config: GenerationConfig, out: Path, *, resume: bool = False, overwrite: bool = False,
-                   zarr_format: int = 3) -> EpisodeStore:
-    """Validate the settings, then create (or reopen for resume) the output store."""
-    return open_output(config, Path(out), resume, overwrite, zarr_format, validate_config(config))
+                   zarr_format: int = 3, backend: str = "local") -> EpisodeStore | ShardedDataset:
+    """Validate the settings, then create (or reopen for resume) the output: one store, or for the
+    Ray backend a sharded dataset that its workers write in parallel."""
+    return open_output(config, Path(out), resume, overwrite, zarr_format, validate_config(config),
+                       sharded=backend == "ray")
+
+
+class _IndexWriter:
+    """The writer of a sharded dataset: workers committed the episodes; list them in attempt order."""
+
+    def __init__(self, dataset: ShardedDataset) -> None:
+        self._dataset = dataset
+
+    def submit(self, data: Any, meta: dict[str, Any], episode: Sharded) -> None:
+        self._dataset.add(episode.shard, episode.index)
+
+    def close(self) -> None:
+        pass
+
+
+def _episode_route(config: GenerationConfig, store: EpisodeStore | ShardedDataset, workers: int,
+                   backend: str) -> tuple[Any, EpisodeSink, Path | None]:
+    """The writer, the workers' episode sink and the spool folder (if any) of one run.
+
+    Ray workers into a sharded dataset commit into their own shards; the one local worker streams
+    frames into the writer thread; worker processes spool each attempt into a store of its own,
+    which the writer copies in attempt order (a worker cannot write the shared tail out of order)."""
+    if isinstance(store, ShardedDataset):
+        return _IndexWriter(store), ShardSink(store.shards_dir, store.attrs, store.zarr_format), None
+    writer = BackgroundWriter(store)
+    if workers == 1 and backend == "local":
+        return writer, writer.sink(), None
+    spool = durable.sibling(store.path, durable.SPOOL_TAG)
+    spool.mkdir()
+    return writer, SpoolSink(spool, config.image_codec), spool
 
 
 def generate(
     config: GenerationConfig,
-    store: EpisodeStore,
+    store: EpisodeStore | ShardedDataset,
     n: int,
     *,
     workers: int = 1,
@@ -193,8 +235,8 @@ def generate(
     first = int(store.episode_meta("attempt")[-1]) + 1 if store.n_episodes else 0
     budget = max_attempts if max_attempts is not None else 10 * n + 20
     start = time.perf_counter()
-    results = iter_attempts(config, first, workers=workers, backend=backend)
-    writer = BackgroundWriter(store)
+    writer, sink, spool = _episode_route(config, store, workers, backend)
+    results = iter_attempts(config, first, workers=workers, backend=backend, sink=sink)
     try:
         for result in results:
             summary.attempted += 1
@@ -202,7 +244,7 @@ def generate(
                 writer.submit(result.data, {
                     "seed": result.seed, "success": True,
                     "return": result.episode_return, "attempt": result.attempt,
-                })
+                }, result.episode)
                 summary.verified += 1
                 summary.steps += result.n_steps
             else:
@@ -218,6 +260,8 @@ def generate(
     finally:
         results.close()
         writer.close()  # every verified episode is committed before we return
+        if spool is not None:
+            shutil.rmtree(spool, ignore_errors=True)  # spools of attempts past the last one kept
         summary.total_episodes = store.n_episodes
         summary.seconds = time.perf_counter() - start
         store.update_attrs({"attempts": first + summary.attempted})

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
+from datagen.store.format import chunk_rows, depth_key, image_key
 
 NOISE_SEED_TAG = 0xDA27  # separates the noise stream from the env's seed stream
 #: When an episode's recording ends: at success (gym-aloha, gym-pusht, LeRobot), or at the task's
@@ -44,25 +47,55 @@ class Replay:
     depth: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-class FrameRecorder:
-    """Per-episode frame buffers: each step renders every configured camera straight into row ``t``
-    (no per-frame copies)."""
+class FrameSink(Protocol):
+    """Where streamed frames go: the next rows of every frame key, in step order."""
 
-    def __init__(self, base, steps: int, depth: bool = False) -> None:
+    def write(self, rows: dict[str, np.ndarray]) -> None: ...
+
+
+class FrameRecorder:
+    """Frames of one episode: each step renders every configured camera straight into a buffer row
+    (no per-frame copies). Without a ``sink`` the buffers hold the whole episode (``images``,
+    ``depth``); with one they hold about one store chunk, handed to the sink when full, so memory
+    does not grow with the episode's length."""
+
+    def __init__(self, base, steps: int, depth: bool = False, sink: FrameSink | None = None) -> None:
         height, width = base.image_size
-        self._base = base
-        self.images = {cam: np.empty((steps, height, width, 3), np.uint8) for cam in base.camera_names}
-        self.depth = {cam: np.empty((steps, height, width), np.float32) for cam in base.camera_names} if depth else {}
+        self._base, self._sink, self._depth = base, sink, depth
+        self._rows = steps if sink is None else max(1, min(steps, chunk_rows((height, width, 3), 1)))
+        self._first = 0  # step held in row 0
+        self._allocate()
+
+    def _allocate(self) -> None:
+        height, width = self._base.image_size
+        cameras = self._base.camera_names
+        self.images = {cam: np.empty((self._rows, height, width, 3), np.uint8) for cam in cameras}
+        self.depth = {cam: np.empty((self._rows, height, width), np.float32) for cam in cameras} if self._depth else {}
 
     def capture(self, t: int) -> None:
-        """Render the current state of every camera into row ``t``."""
+        """Render the current state of every camera into the row of step ``t``."""
+        row = t - self._first
+        if self._sink is not None and row == self._rows:
+            self._flush(row)
+            row = 0
         if self.images:
-            self._base.render_cameras(out={cam: frames[t] for cam, frames in self.images.items()})
+            self._base.render_cameras(out={cam: frames[row] for cam, frames in self.images.items()})
         if self.depth:
-            self._base.render_cameras(depth=True, out={cam: frames[t] for cam, frames in self.depth.items()})
+            self._base.render_cameras(depth=True, out={cam: frames[row] for cam, frames in self.depth.items()})
+
+    def _flush(self, rows: int) -> None:
+        blocks = {image_key(cam): frames[:rows] for cam, frames in self.images.items()}
+        blocks.update({depth_key(cam): frames[:rows] for cam, frames in self.depth.items()})
+        if blocks and rows:
+            self._sink.write(blocks)
+        self._first += rows
+        self._allocate()  # the sink may still hold the old buffers (a writer thread's queue)
 
     def truncate(self, steps: int) -> None:
-        """Drop rows past ``steps`` (an episode that ended early)."""
+        """End the episode after ``steps`` rows: hand the last rows to the sink, or drop rows past it."""
+        if self._sink is not None:
+            self._flush(steps - self._first)
+            return
         self.images = {cam: frames[:steps] for cam, frames in self.images.items()}
         self.depth = {cam: frames[:steps] for cam, frames in self.depth.items()}
 
@@ -115,17 +148,18 @@ def run_expert(env: gym.Env, expert, seed: int, noise: float = 0.0, until_max_st
 
 
 def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = False,
-                   until_max_steps: bool = False) -> Replay:
+                   until_max_steps: bool = False, sink: FrameSink | None = None) -> Replay:
     """Replay ``actions`` open loop from ``reset(seed)``, recording what a learner observes.
 
     ``env`` must use ``obs_type="environment_state_agent_pos"``; it renders its configured
-    cameras here, once per step (none for a state-only store)."""
+    cameras here, once per step (none for a state-only store). With a ``sink`` the frames are
+    streamed to it during the replay (keyed by store name) and the result holds none."""
     base = env.unwrapped
     if base.obs_type != "environment_state_agent_pos":
         raise ValueError(f"replay needs obs_type 'environment_state_agent_pos', got {base.obs_type!r}")
     obs, info = env.reset(seed=seed)
     states, rewards, agent, env_state = [], [], [], []
-    frames = FrameRecorder(base, len(actions), depth)
+    frames = FrameRecorder(base, len(actions), depth, sink)
     for t, action in enumerate(actions):
         # Row t holds the observation *before* action t, as a policy would see it.
         states.append(base.get_physics_state())
@@ -143,8 +177,8 @@ def replay_actions(env: gym.Env, seed: int, actions: np.ndarray, depth: bool = F
         success=bool(info["is_success"]),
         agent_pos=np.stack(agent).astype(np.float32),
         environment_state=np.stack(env_state).astype(np.float32),
-        images=frames.images,
-        depth=frames.depth,
+        images=frames.images if sink is None else {},
+        depth=frames.depth if sink is None else {},
     )
 
 

@@ -18,6 +18,7 @@ from typing import Any, Iterator, Protocol, Sequence
 
 from datagen.errors import ConfigError
 from datagen.pipeline.attempt import AttemptResult, AttemptRunner, GenerationConfig
+from datagen.pipeline.sinks import EpisodeSink
 
 BACKENDS = ("local", "ray")
 IN_FLIGHT_PER_WORKER = 2  # enough to hide latency, bounded memory
@@ -72,10 +73,12 @@ def iter_ordered(runner_class: type, runner_args: Sequence[Any], jobs: Iterator[
 
 
 def iter_attempts(
-    config: GenerationConfig, first_attempt: int, workers: int = 1, backend: str = "local"
+    config: GenerationConfig, first_attempt: int, workers: int = 1, backend: str = "local",
+    sink: EpisodeSink | None = None,
 ) -> Iterator[AttemptResult]:
-    """Endless stream of attempt results from ``first_attempt`` on, in attempt order."""
-    return iter_ordered(AttemptRunner, (config,), itertools.count(first_attempt), workers, backend)
+    """Endless stream of attempt results from ``first_attempt`` on, in attempt order; each worker's
+    replays stream their frames into its copy of ``sink`` (see :mod:`datagen.pipeline.sinks`)."""
+    return iter_ordered(AttemptRunner, (config, sink), itertools.count(first_attempt), workers, backend)
 
 
 def _iter_processes(runner_class: type, runner_args: tuple, jobs: Iterator[int], workers: int) -> Iterator[Any]:

@@ -28,6 +28,7 @@ except ImportError:  # pragma: no cover - Windows
 PARTIAL_SUFFIX = ".partial"  # zarr's temporary names (``_atomic_write``)
 CREATING_TAG = "creating"  # a store being built, renamed into place when complete
 REPLACED_TAG = "replaced"  # an overwritten store, deleted once its successor is in place
+SPOOL_TAG = "spool"  # worker processes' per-attempt spool stores, copied into the store in order
 #: fsync at the barriers (``DATAGEN_FSYNC=0`` turns it off: a kill is still survived, a power cut
 #: may then lose the last episodes, e.g. on a scratch disk where speed matters more).
 FSYNC = os.environ.get("DATAGEN_FSYNC", "1") != "0"
@@ -48,11 +49,12 @@ class Journal:
         # every directory up to the root: a chunk's directories may be new too
         self.dirs.update(root / parent for parent in Path(key).parents)
 
-    def sync(self) -> None:
-        """fsync every changed file, then the directories that hold their (new) names."""
-        for path in sorted(self.files):
+    def sync(self, fsync: bool = True) -> None:
+        """fsync every changed file, then the directories that hold their (new) names (``fsync=False``:
+        only forget them)."""
+        for path in sorted(self.files) if fsync else ():
             fsync_path(path)
-        for path in sorted(self.dirs, key=lambda p: len(p.parts), reverse=True):
+        for path in sorted(self.dirs, key=lambda p: len(p.parts), reverse=True) if fsync else ():
             fsync_path(path)
         self.files.clear()
         self.dirs.clear()
@@ -134,9 +136,9 @@ def sibling(path: Path, tag: str) -> Path:
 
 
 def remove_stale_siblings(path: Path) -> list[Path]:
-    """Delete half-built and replaced copies of ``path`` left by killed runs (not locked ones)."""
+    """Delete half-built and replaced copies and spools of ``path`` left by killed runs (not locked ones)."""
     removed = []
-    for tag in (CREATING_TAG, REPLACED_TAG):
+    for tag in (CREATING_TAG, REPLACED_TAG, SPOOL_TAG):
         for stale in sorted(path.parent.glob(f".{path.name}.{tag}-*")):
             if stale.is_dir() and not is_locked(stale):
                 shutil.rmtree(stale, ignore_errors=True)
@@ -157,9 +159,10 @@ def remove_partials(path: Path) -> list[Path]:
     return removed
 
 
-def publish(built: Path, path: Path, replace: bool) -> None:
+def publish(built: Path, path: Path, replace: bool, fsync: bool = True) -> None:
     """Rename the complete store ``built`` to ``path`` (replacing the store there if ``replace``)."""
-    fsync_tree(built)
+    if fsync:
+        fsync_tree(built)
     old = None
     if replace and path.exists():
         old = sibling(path, REPLACED_TAG)
@@ -168,6 +171,7 @@ def publish(built: Path, path: Path, replace: bool) -> None:
         os.rename(built, path)  # fails if ``path`` appeared meanwhile and is not empty
     except OSError as exc:
         raise StoreError(f"cannot create store at {path}: {exc.strerror or exc}") from None
-    fsync_path(path.parent)
+    if fsync:
+        fsync_path(path.parent)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)

@@ -14,10 +14,12 @@ Commit protocol (crash-consistent; a crash at any point leaves the old or the ne
 1. Every file is written by zarr (>= 3.1.3) to a temporary ``*.partial`` name and renamed into
    place, so each file is whole, old or new. A killed run can leave ``*.partial`` files and rows
    past the last end ("torn rows"); nobody reads either.
-2. ``add_episode`` appends the data rows, then each meta entry, fsyncs what it wrote
-   (:mod:`datagen.store.durable`), then resizes ``meta/episode_ends`` and writes the new end,
-   and fsyncs again. The end is the commit: until its chunk holds it, the resized array reads
-   a trailing 0 (the fill value).
+2. An episode's data rows go past the last end, whole (``add_episode``) or streamed chunk by
+   chunk while they are produced (``begin_episode`` -> :class:`~datagen.store.append.EpisodeAppender`);
+   ``commit_episode`` then writes each meta entry, fsyncs what was written
+   (:mod:`datagen.store.durable`), resizes ``meta/episode_ends`` and writes the new end, and
+   fsyncs again. The end is the commit: until its chunk holds it, the resized array reads a
+   trailing 0 (the fill value). ``abort_episode`` (a failed verification) trims the rows again.
 3. Readers take the committed count as the longest valid prefix of ``meta/episode_ends``:
    strictly increasing positive ends, followed by nothing but never-written zeros; they read
    ``meta/episode_ends`` before any other array, so every meta and data array they look at is at
@@ -38,7 +40,6 @@ from __future__ import annotations
 import os
 import shutil
 import weakref
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -47,55 +48,22 @@ import zarr
 
 from datagen.errors import StoreError, StoreExistsError
 from datagen.store import durable
-SCHEMA = "mujoco-datagen/1"
-META_FIELDS = {"seed": np.int64, "success": np.bool_, "return": np.float32, "attempt": np.int64}
+from datagen.store.append import EpisodeAppender
+from datagen.store.layout import (DEPTH_PREFIX, IMAGE_CODECS, IMAGE_PREFIX, IMAGE_PREFIXES, META_FIELDS, SCHEMA,
+                                  RepairReport, committed_prefix, compressor, depth_key, image_key, is_frame_key,
+                                  trim)
+
+__all__ = ["CHUNK_BYTES", "DEPTH_PREFIX", "IMAGE_CODECS", "IMAGE_PREFIX", "IMAGE_PREFIXES", "META_FIELDS", "SCHEMA",
+           "EpisodeAppender", "EpisodeStore", "RepairReport", "chunk_rows", "committed_prefix", "depth_key",
+           "image_key", "is_frame_key", "is_store"]
 CHUNK_BYTES = 4 * 2**20  # time-only chunks of about 4 MB: cheap appends, few chunk files
-IMAGE_PREFIX = "observation.images."
-DEPTH_PREFIX = "observation.depth."
-IMAGE_PREFIXES = (IMAGE_PREFIX, DEPTH_PREFIX)
-
-
-def image_key(camera: str) -> str:
-    """Data key of ``camera``'s RGB frames."""
-    return IMAGE_PREFIX + camera
-
-
-def depth_key(camera: str) -> str:
-    """Data key of ``camera``'s depth frames."""
-    return DEPTH_PREFIX + camera
-
-
-def is_frame_key(key: str) -> bool:
-    """Whether ``key`` holds camera frames (RGB or depth)."""
-    return key.startswith(IMAGE_PREFIXES)
+COPY_BYTES = 16 * 2**20  # rows read at a time when copying an episode from another store
 
 
 def chunk_rows(row_shape: tuple[int, ...], itemsize: int) -> int:
     """Rows per time-only chunk so that one chunk holds about ``CHUNK_BYTES``."""
     row_bytes = itemsize * int(np.prod(row_shape, dtype=np.int64))
     return int(max(1, min(CHUNK_BYTES // max(row_bytes, 1), 8192)))
-
-
-#: Blosc codec for image arrays. Measured on 480x640 frames with one Blosc thread:
-#: lz4 ~1 ms and ~310 KB per frame, zstd-1 ~2.6 ms and ~180 KB (zstd-3: 146 KB, 6 ms).
-#: lz4 is the default because writing must keep up with rendering (factory efficiency
-#: 0.85 vs 0.80 of the raw limit on the peg stage); zstd trades write time for disk.
-IMAGE_CODECS = ("lz4", "zstd")
-
-
-def _compressor(zarr_format: int, key: str, image_codec: str = "lz4") -> Any:
-    # Byte shuffling does nothing for uint8 images; bitshuffle helps the float arrays.
-    image = is_frame_key(key)
-    cname = image_codec if image else "zstd"
-    level = 1 if image else 3
-    if zarr_format == 2:
-        import numcodecs
-
-        shuffle = numcodecs.Blosc.NOSHUFFLE if image else numcodecs.Blosc.BITSHUFFLE
-        return numcodecs.Blosc(cname=cname, clevel=level, shuffle=shuffle)
-    from zarr.codecs import BloscCodec
-
-    return BloscCodec(cname=cname, clevel=level, shuffle="noshuffle" if image else "bitshuffle")
 
 
 def is_store(path: Path) -> bool:
@@ -106,29 +74,6 @@ def is_store(path: Path) -> bool:
         return False
 
 
-def committed_prefix(ends: np.ndarray) -> int | None:
-    """Committed episodes given ``meta/episode_ends``: its strictly increasing positive prefix,
-    provided nothing but never-written zeros follows it (else None: the array is corrupt)."""
-    ends = np.asarray(ends, dtype=np.int64)
-    bad = np.flatnonzero(np.diff(ends, prepend=0) <= 0)
-    n = int(bad[0]) if bad.size else len(ends)
-    return None if np.any(ends[n:]) else n
-
-
-@dataclass
-class RepairReport:
-    """What opening a store for write cleaned up (nothing of it was committed)."""
-
-    torn_rows: dict[str, int] = field(default_factory=dict)  # data key -> rows past the last end
-    torn_entries: dict[str, int] = field(default_factory=dict)  # meta array -> entries past the last end
-    removed: list[Path] = field(default_factory=list)  # stray *.partial files, half-built siblings
-
-    @property
-    def clean(self) -> bool:
-        """Whether there was nothing to repair."""
-        return not (self.torn_rows or self.torn_entries or self.removed)
-
-
 class EpisodeStore:
     """Append-only episode store; open with :meth:`create` or :meth:`open`."""
 
@@ -137,15 +82,18 @@ class EpisodeStore:
         self.path = path
         self._journal = journal  # set when writable: what to fsync at the next barrier
         self._torn = False  # a failed add_episode may have left rows past the last end
+        self._fsync = True
         self._release = lambda: None
         self.repair_report = RepairReport()
         self._ends = self._committed_ends(strict=journal is not None)
 
     # ------------------------------------------------------------ opening
     @classmethod
-    def create(cls, path: Path, attrs: dict[str, Any], zarr_format: int = 3, overwrite: bool = False) -> "EpisodeStore":
+    def create(cls, path: Path, attrs: dict[str, Any], zarr_format: int = 3, overwrite: bool = False,
+               fsync: bool = True) -> "EpisodeStore":
         """New empty store at ``path``, built aside and renamed into place; ``overwrite`` replaces
-        an existing *datagen* store only (one with no committed episode is replaced anyway)."""
+        an existing *datagen* store only (one with no committed episode is replaced anyway).
+        ``fsync=False`` skips every fsync barrier (a scratch spool that no crash needs to survive)."""
         path = Path(path)
         replace = path.exists()
         if replace:
@@ -167,8 +115,10 @@ class EpisodeStore:
         lock = durable.lock_writer(built)  # the same directory, hence the same lock, once renamed
         try:
             cls._build(built, attrs, zarr_format)
-            durable.publish(built, path, replace)
-            return cls._open(path, "r+", lock)
+            durable.publish(built, path, replace, fsync=fsync)
+            store = cls._open(path, "r+", lock)
+            store._fsync = fsync
+            return store
         except Exception:  # a kill leaves the hidden sibling, which the next create removes
             os.close(lock)
             shutil.rmtree(built, ignore_errors=True)
@@ -181,11 +131,12 @@ class EpisodeStore:
         meta = root.create_group("meta")
         for name, dtype in {"ends": np.int64, **META_FIELDS}.items():
             meta.create_array(f"episode_{name}", shape=(0,), chunks=(4096,), dtype=dtype,
-                              compressors=_compressor(zarr_format, name))
+                              compressors=compressor(zarr_format, name))
 
     @classmethod
     def open(cls, path: Path, mode: str = "r") -> "EpisodeStore":
         """Open an existing store (``mode`` "r" or "r+"); raises :class:`StoreError` if it isn't one.
+        A sharded dataset (:mod:`datagen.store.sharded`) opens read-only as one store.
 
         "r+" takes the writer lock and repairs the store (see :attr:`repair_report`)."""
         path = Path(path)
@@ -193,6 +144,12 @@ class EpisodeStore:
             raise ValueError(f"mode must be 'r' or 'r+', got {mode!r}")
         if not path.exists():
             raise StoreError(f"{path} does not exist")
+        from datagen.store import sharded  # a sharded dataset reads as one store
+
+        if sharded.is_sharded(path):
+            if mode != "r":
+                raise StoreError(f"{path} is a sharded dataset; `datagen merge` it into one store to write to it")
+            return sharded.ShardedStore(path)  # type: ignore[return-value]
         lock = durable.lock_writer(path) if mode == "r+" else None
         try:
             return cls._open(path, mode, lock)
@@ -254,16 +211,21 @@ class EpisodeStore:
     def _repair(self) -> RepairReport:
         """Delete stray temporary files and trim torn rows and entries (writers only)."""
         report = RepairReport(removed=durable.remove_partials(self.path) + durable.remove_stale_siblings(self.path))
-        for key in self.data_keys():
-            array = self._root[f"data/{key}"].with_config({"write_empty_chunks": True})  # as add_episode
-            if torn := _trim(array, self.n_steps):
-                report.torn_rows[key] = torn
-        for name in ("ends", *META_FIELDS):
-            if torn := _trim(self._root[f"meta/episode_{name}"], self.n_episodes):
-                report.torn_entries[f"episode_{name}"] = torn
-        self._sync()
+        report.torn_rows, report.torn_entries = self._trim_tail()
         self._torn = False
         return report
+
+    def _trim_tail(self) -> tuple[dict[str, int], dict[str, int]]:
+        """Trim data rows and meta entries past the last commit; returns what was removed."""
+        rows, entries = {}, {}
+        for key in self.data_keys():
+            if torn := trim(self._tail_array(key, np.empty(0)), self.n_steps):  # chunks as add_episode writes them
+                rows[key] = torn
+        for name in ("ends", *META_FIELDS):
+            if torn := trim(self._root[f"meta/episode_{name}"], self.n_episodes):
+                entries[f"episode_{name}"] = torn
+        self._sync()
+        return rows, entries
 
     # ----------------------------------------------------------- reading
     @property
@@ -327,23 +289,31 @@ class EpisodeStore:
 
     # ----------------------------------------------------------- writing
     def add_episode(self, data: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-        """Append one episode: data rows, meta entries, fsync, then ``meta/episode_ends`` (the commit)."""
+        """Append one whole episode: data rows, meta entries, fsync, then ``meta/episode_ends`` (the commit)."""
         lengths = {key: len(value) for key, value in data.items()}
         length = next(iter(lengths.values()), 0)
         if length == 0 or any(n != length for n in lengths.values()):
             raise ValueError(f"episode arrays must share one non-zero length, got {lengths}")
-        if set(meta) != set(META_FIELDS):
-            raise ValueError(f"episode meta must have fields {sorted(META_FIELDS)}, got {sorted(meta)}")
+        self._check_meta(meta)
+        episode = self.begin_episode()
+        episode.write(data, final=True)
+        self.commit_episode(episode, meta)
+
+    def begin_episode(self) -> EpisodeAppender:
+        """Start streaming an episode into the uncommitted tail (invisible until committed)."""
+        if self._journal is None:
+            raise StoreError(f"{self.path} is open read-only")
         if self._torn:
-            self._repair()
+            self._trim_tail()
         self._torn = True  # until the commit is durable
-        start, end = self.n_steps, self.n_steps + length
-        for key, value in data.items():
-            # Every chunk we write holds data: skipping zarr's "is it all fill value?" scan saves
-            # 1.6 ms per 480x640 frame (2.9 -> 1.3 ms with lz4, measured). A runtime setting.
-            array = self._data_array(key, np.asarray(value)).with_config({"write_empty_chunks": True})
-            array.resize((end, *array.shape[1:]))
-            array[start:end] = value
+        return EpisodeAppender(self.n_steps, self._tail_array)
+
+    def commit_episode(self, episode: EpisodeAppender, meta: dict[str, Any]) -> None:
+        """Write ``episode``'s last rows and its meta entries, fsync, then its end (the commit)."""
+        self._check_meta(meta)
+        if self.n_episodes and episode.keys != set(self.data_keys()):
+            raise ValueError(f"every episode must carry the same keys: {sorted(set(self.data_keys()) ^ episode.keys)}")
+        end = self.n_steps + episode.finish()
         n = self.n_episodes
         for name, value in meta.items():
             array = self._root[f"meta/episode_{name}"]
@@ -357,6 +327,36 @@ class EpisodeStore:
         self._ends.append(end)
         self._torn = False
 
+    def abort_episode(self) -> None:
+        """Drop the rows of an episode begun but not committed (a failed verification)."""
+        self._trim_tail()
+        self._torn = False
+
+    def append_from(self, source: "EpisodeStore", index: int, meta: dict[str, Any] | None = None) -> None:
+        """Copy episode ``index`` of ``source`` (same keys) to the end of this store, a block at a time."""
+        rows = source.episode_slice(index)
+        if meta is None:
+            meta = {name: source.episode_meta(name)[index].item() for name in META_FIELDS}
+        episode = self.begin_episode()
+        for key in source.data_keys():
+            array = source.array(key)
+            chunk = int(array.chunks[0])
+            row_bytes = array.dtype.itemsize * int(np.prod(array.shape[1:], dtype=np.int64))
+            step = max(1, COPY_BYTES // max(row_bytes, 1) // chunk) * chunk
+            for lo in range(rows.start, rows.stop, step):
+                episode.write({key: array[lo:min(lo + step, rows.stop)]})
+        self.commit_episode(episode, meta)
+
+    @staticmethod
+    def _check_meta(meta: dict[str, Any]) -> None:
+        if set(meta) != set(META_FIELDS):
+            raise ValueError(f"episode meta must have fields {sorted(META_FIELDS)}, got {sorted(meta)}")
+
+    def _tail_array(self, key: str, value: np.ndarray) -> zarr.Array:
+        # Every chunk we write holds data: skipping zarr's "is it all fill value?" scan saves
+        # 1.6 ms per 480x640 frame (2.9 -> 1.3 ms with lz4, measured). A runtime setting.
+        return self._data_array(key, value).with_config({"write_empty_chunks": True})
+
     def _data_array(self, key: str, value: np.ndarray) -> zarr.Array:
         group = self._root["data"]
         if key in group.array_keys():
@@ -369,7 +369,7 @@ class EpisodeStore:
             shape=(0, *row_shape),
             chunks=(chunk_rows(row_shape, value.dtype.itemsize), *row_shape),
             dtype=value.dtype,
-            compressors=_compressor(self.zarr_format, key, self.attrs.get("image_codec", "lz4")),
+            compressors=compressor(self.zarr_format, key, self.attrs.get("image_codec", "lz4")),
         )
 
     def update_attrs(self, attrs: dict[str, Any]) -> None:
@@ -379,26 +379,8 @@ class EpisodeStore:
 
     def _sync(self) -> None:
         if self._journal is not None:
-            self._journal.sync()
+            self._journal.sync(self._fsync)
 
     def size_bytes(self) -> int:
         """Bytes on disk."""
         return sum(p.stat().st_size for p in self.path.rglob("*") if p.is_file())
-
-
-def _trim(array: zarr.Array, length: int) -> int:
-    """Shrink ``array`` to ``length`` rows as if the rows past it had never been written.
-
-    The chunk holding row ``length - 1`` is rewritten first with the fill value after it (one
-    atomic file replacement that keeps every row before ``length``), then the array shrinks,
-    which deletes the chunks past it. Returns the rows removed."""
-    rows = array.shape[0]
-    if rows <= length:
-        return 0
-    boundary = -(-length // array.chunks[0]) * array.chunks[0]
-    if boundary > length:
-        if rows < boundary:
-            array.resize((boundary, *array.shape[1:]))
-        array[length:boundary] = array.fill_value if array.fill_value is not None else 0
-    array.resize((length, *array.shape[1:]))
-    return rows - length
