@@ -1,4 +1,4 @@
-"""Commands over a finished store: ``verify``, ``repair``, ``view``, ``video``, ``render``, ``export``."""
+"""Commands over a finished store: ``verify``, ``repair``, ``merge``, ``view``, ``video``, ``render``, ``export``."""
 
 from __future__ import annotations
 
@@ -51,6 +51,21 @@ def repair(path: Path = typer.Argument(..., help="A datagen store.")) -> None:
     for stray in report.removed:
         out_console.print(f"removed {stray}")
     out_console.print(f"repaired {path} ({committed})")
+
+
+@app.command()
+def merge(
+    path: Path = typer.Argument(..., help="A sharded dataset (written by --backend ray)."),
+    out: Path = typer.Option(..., "--out", "-o", help="The single store to write."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
+) -> None:
+    """Copy a sharded dataset into one store, in attempt order (byte-identical to a local run)."""
+    from datagen.store.sharded import is_sharded, merge as merge_shards
+
+    if not is_sharded(path):
+        raise ConfigError(f"{path} is not a sharded dataset (no index.json); nothing to merge")
+    with merge_shards(path, out, overwrite=overwrite) as store:
+        out_console.print(f"merged {store.n_episodes} episodes ({store.n_steps} steps) of {path} into {out}")
 
 
 @app.command()
