@@ -31,6 +31,11 @@ SUCCESS_DEPTH_M = 0.015  # peg tip this far below the hole's top surface
 START_XY_STEPS = 20  # peg starts up to +-20 steps (30 mm) from the origin per axis
 START_Z_STEPS = (20, 30)  # and 30-45 mm above the hole top
 RANDOM_HOLE_XY_M = 0.015  # random mode: hole centre uniform in +-15 mm, off the lattice
+#: ``randomize=("physics",)``: the peg sits off the Z carriage's axis by up to this much per axis
+#: (uniform), a tool-mount / homing error as a real stage has. The stage's own coordinates do not
+#: see it, so a descent aligned on them lands on the rim in a third or more of the random-mode
+#: episodes (the radial clearance is 1.25 mm) and the expert's jam recovery shows in the data.
+TOOL_OFFSET_M = 0.0015
 
 
 BORE_DEPTH_M = 0.02  # the bore's wall depth (the floor below it is part of the plate)
@@ -116,6 +121,12 @@ class PegStageEnv(MujocoTaskEnv):
             name="bore_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="bore", material="plate",
             contype=0, conaffinity=0, group=1, density=0)
         return spec.compile()
+
+    def _randomize_physics(self, rng: np.random.Generator) -> dict[str, Any]:
+        """Tool-mount error: shift the peg on its carriage by U(+-TOOL_OFFSET_M) in x and y."""
+        offset = rng.uniform(-TOOL_OFFSET_M, TOOL_OFFSET_M, 2)
+        self.model.body_pos[self.model.body("peg").id, :2] += offset
+        return {"tool_offset_m": [round(float(v), 7) for v in offset]}
 
     def _setup_task(self) -> None:
         self._joint_qpos = self.qpos_indices(("x", "y", "z"))

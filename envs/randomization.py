@@ -90,7 +90,7 @@ class Randomizer:
         m = model
         self._nominal = {name: getattr(m, name).copy() for name in (
             "light_pos", "light_dir", "light_diffuse", "mat_rgba", "geom_rgba", "cam_pos", "cam_quat", "cam_fovy",
-            "body_mass", "body_inertia", "geom_friction", "geom_size", "geom_rbound", "geom_aabb", "tex_data")}
+            "body_pos", "body_mass", "body_inertia", "geom_friction", "geom_size", "geom_rbound", "geom_aabb", "tex_data")}
         self._headlight = (m.vis.headlight.ambient.copy(), m.vis.headlight.diffuse.copy())
         self._textures = [t for t in range(m.ntex) if m.tex_type[t] == mujoco.mjtTexture.mjTEXTURE_2D]
         self._color_geoms = [g for g in range(m.ngeom)

@@ -1,4 +1,7 @@
-"""Peg-stage expert: discrete visual-servo policy (align x, y on the lattice, descend, recover on jam)."""
+"""Peg-stage expert: discrete visual-servo policy (align x, y on the lattice, descend, recover on jam).
+
+It aligns on the stage's own coordinates first; after a jam it backs off and re-aligns on the
+measured tip position, which corrects a tool-mount error (``randomize=("physics",)``)."""
 
 from __future__ import annotations
 
@@ -7,7 +10,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from envs.peg_stage import STEP_M, PegStageState, moves_to_action
+from envs.peg_stage import LATERAL_TOLERANCE_M, STEP_M, SUCCESS_DEPTH_M, PegStageState, moves_to_action
 
 CLEARANCE_M = 0.003  # tip this far above the hole top before moving sideways
 JAM_LAG_M = 0.003  # commanded z ahead of the measured z by this much = jammed
@@ -25,12 +28,14 @@ class PegStageExpert:
         """Bind to ``env``; the policy is deterministic so the seed is unused."""
         self._env = env
         self._backoff_left = 0
+        self._tool_offset = np.zeros(2)  # where the tip is relative to the stage, once a jam showed it
+        self.jams = 0
 
     def act(self, obs: Any) -> np.ndarray:
         """Per-axis classes for the current state."""
         state = self._env.unwrapped.task_state()
         moves = np.zeros(3, dtype=np.int64)
-        xy_error = state.hole_pos[:2] - state.target_pos[:2]
+        xy_error = state.hole_pos[:2] - (state.target_pos[:2] + self._tool_offset)
         # Move an axis only while that brings the lattice target strictly closer to the hole.
         misaligned = np.abs(xy_error) > STEP_M / 2
         tip_height = state.tip_pos[2] - state.hole_pos[2]
@@ -43,12 +48,20 @@ class PegStageExpert:
                 moves[2] = 1  # never slide sideways with the tip inside or on the plate
             else:
                 moves[:2] = np.where(misaligned, np.sign(xy_error), 0)
-        elif self._jammed(state):
+        elif self._jammed(state) or self._in_off_axis(state):
+            # Back off and look where the tip really is: a stage's coordinates miss a tool-mount error.
+            self._tool_offset = state.tip_pos[:2] - state.stage_pos[:2]
             self._backoff_left = BACKOFF_STEPS - 1
+            self.jams += 1
             moves[2] = 1
         else:
             moves[2] = -1
         return moves_to_action(moves)
+
+    @staticmethod
+    def _in_off_axis(state: PegStageState) -> bool:
+        """Deep enough but not on the hole's axis: the peg slid in along the wall, off by a tool error."""
+        return state.depth >= SUCCESS_DEPTH_M and state.lateral_error >= LATERAL_TOLERANCE_M
 
     @staticmethod
     def _jammed(state: PegStageState) -> bool:

@@ -73,3 +73,12 @@ def test_randomized_store_verifies_with_images(cli, tmp_path):
     assert "verified 2/2" in result.stdout
     info = cli("info", str(store), check=True)
     assert "randomize" in info.stdout
+
+
+def test_peg_stage_tool_error_lands_on_the_rim_and_the_expert_recovers():
+    from datagen.tools.image_audit import run_episode
+
+    episodes = [run_episode("peg_stage", seed, {"randomize": ["physics"]}) for seed in range(10)]
+    rim = [any(s.contact and s.depth < 0.0005 for s in e.task_states) for e in episodes]
+    assert all(e.success for e in episodes)
+    assert sum(rim) >= 2  # ~half of the episodes in a 50-seed run

@@ -152,6 +152,15 @@ class EpisodeRenderer:
         geoms = np.flatnonzero(np.isin(model.geom_bodyid, [model.body(b).id for b in bodies]))
         return float(np.isin(self.segmentation(camera, t), geoms).mean())
 
+    def body_box_px(self, camera: str, t: int, bodies: Sequence[str]) -> tuple[int, int]:
+        """Height and width (px) of the bounding box of ``bodies``' visible pixels (0, 0 if unseen)."""
+        model = self.base.model
+        geoms = np.flatnonzero(np.isin(model.geom_bodyid, [model.body(b).id for b in bodies]))
+        rows, cols = np.nonzero(np.isin(self.segmentation(camera, t), geoms))
+        if rows.size == 0:
+            return 0, 0
+        return int(rows.max() - rows.min() + 1), int(cols.max() - cols.min() + 1)
+
     def frame_ms(self, camera: str, repeats: int = 10) -> float:
         """Median wall time of one RGB frame of ``camera`` (ms), after a warm-up frame."""
         self.rgb(camera, 0)
