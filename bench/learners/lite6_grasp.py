@@ -7,9 +7,11 @@ off / close, 9) and ``observation.environment_state`` = cube position + quaterni
 + gripper command); with ``--relative`` the joint targets are predicted relative to the latest
 measured joints. The gripper command is snapped to the expert's two values (open -1 / close +1).
 
-    python bench/learners/lite6_grasp.py train --data data/lite6_grasp.zarr --out data/lite6_chunks.pt --relative
+    datagen run --task lite6_grasp --n 300 --cameras none --out data/lite6_grasp300.zarr
+    python bench/learners/lite6_grasp.py train --data data/lite6_grasp300.zarr --out data/lite6_yaw300.pt \\
+        --hidden 256 --epochs 150 --yaw-features
     datagen eval --task lite6_grasp --policy bench/learners/lite6_grasp.py:load \\
-        --policy-arg checkpoint=data/lite6_chunks.pt --n 50 --json
+        --policy-arg checkpoint=data/lite6_yaw300.pt --n 50 --json
 """
 
 from __future__ import annotations

@@ -2,11 +2,16 @@
 
 Inputs: ``observation.state`` (agent xy) + ``observation.environment_state`` (the T's 8
 keypoints, 16 numbers) per frame, the same as ``datagen eval --obs-type
-environment_state_agent_pos`` gives (``agent_pos``, ``environment_state``).
+environment_state_agent_pos`` gives (``agent_pos``, ``environment_state``). With
+``--body-frame`` (see :class:`BodyFrame`) they are re-expressed in the T's own frame and the
+actions are predicted there; ``--head kmeans`` classifies the chunk among k-means centres and
+regresses the residual (see ``state_chunks.KMeansHead``). The best recipe:
 
-    python bench/learners/pusht_state_chunks.py train --data data/pusht.zarr --out data/pusht_chunks.pt
-    datagen eval --task pusht --policy bench/learners/pusht_state_chunks.py:load \\
-        --policy-arg checkpoint=data/pusht_chunks.pt --n 50 --json
+    datagen run --task pusht --n 200 --cameras none --out data/pusht.zarr
+    python bench/learners/pusht_state_chunks.py train --data data/pusht.zarr --out data/pusht_bodykm256.pt \
+        --hidden 256 --epochs 150 --body-frame --head kmeans
+    datagen eval --task pusht --policy bench/learners/pusht_state_chunks.py:load \
+        --policy-arg checkpoint=data/pusht_bodykm256.pt --policy-arg n_action_steps=4 --n 50 --json
 """
 
 from __future__ import annotations
