@@ -14,7 +14,7 @@ Train on a ``datagen run`` store and evaluate through ``datagen eval`` (see READ
 
     python bench/learners/peg_stage_images.py train --data data/peg.zarr --out /tmp/peg.pt
     datagen eval --task peg_stage --policy bench/learners/peg_stage_images.py:load \
-        --policy-arg checkpoint=/tmp/peg.pt --obs-type pixels --cameras front,tool --image-size 120x160
+        --policy-arg checkpoint=/tmp/peg.pt --obs-type pixels --cameras tool --image-size 120x160
 
 ``train`` ends by running that ``datagen eval`` command (``--eval-n 0`` skips it).
 """
@@ -167,6 +167,8 @@ def train(args: argparse.Namespace) -> None:
     gen = torch.Generator().manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
     labels = torch.from_numpy(data["labels"])
+    lw = args.lateral_weight
+    class_w = torch.tensor([[lw, 1.0, lw], [lw, 1.0, lw], [1.0, 1.0, 1.0]])
     print(f"model: {sum(p.numel() for p in model.parameters()) / 1e3:.0f} k parameters; "
           f"{args.epochs} epochs x {steps_per_epoch} steps of {args.batch}", flush=True)
 
@@ -182,7 +184,11 @@ def train(args: argparse.Namespace) -> None:
                       for cam in cameras]
             target = labels[rows]
             logits = model(inputs)
-            loss = F.cross_entropy(logits.reshape(-1, 3), target.reshape(-1), label_smoothing=0.05)
+            if args.lateral_weight != 1.0:  # up-weight x/y moves: 'aligned' (no lateral move) dominates the data
+                loss = sum(F.cross_entropy(logits[:, ax], target[:, ax], weight=class_w[ax], label_smoothing=0.05)
+                           for ax in range(3)) / 3
+            else:
+                loss = F.cross_entropy(logits.reshape(-1, 3), target.reshape(-1), label_smoothing=0.05)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -271,16 +277,17 @@ def main() -> None:
     p = sub.add_parser("train", help="train on a datagen store, then run datagen eval")
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True)
-    p.add_argument("--cameras", default="front,tool")
+    p.add_argument("--cameras", default="tool", help="comma-separated, e.g. tool or front,tool")
     p.add_argument("--episodes", type=int, default=None, help="use only the first N episodes")
     p.add_argument("--history", type=int, default=2)
-    p.add_argument("--epochs", type=int, default=12)
+    p.add_argument("--epochs", type=int, default=6)
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--lr", type=float, default=2e-3)
-    p.add_argument("--width", type=int, default=32, help="conv channels")
-    p.add_argument("--keypoints", type=int, default=32)
+    p.add_argument("--width", type=int, default=16, help="conv channels (first layer has half)")
+    p.add_argument("--keypoints", type=int, default=16)
     p.add_argument("--hidden", type=int, default=256)
-    p.add_argument("--shift", type=int, default=4, help="random shift augmentation, px")
+    p.add_argument("--shift", type=int, default=3, help="random shift augmentation, px")
+    p.add_argument("--lateral-weight", type=float, default=1.0, help="loss weight of x/y move classes")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--eval-n", type=int, default=50)
