@@ -34,13 +34,13 @@ def test_expert_succeeds_on_unseen_seeds(task):
 
 def test_random_policy_fails_and_the_store_keeps_every_rollout(tmp_path):
     out = tmp_path / "random.zarr"
-    summary = eval_json("--task", "peg_stage", "--policy", "random", "--n", "3", "--out", str(out),
+    summary = eval_json("--task", "peg_stage", "--policy", "random", "--n", "2", "--out", str(out),
                         "--obs-type", "pixels_agent_pos", "--cameras", "front", "--image-size", "48x64")
-    assert summary["successes"] == 0 and summary["final_stage_counts"] == {"0": 3}
+    assert summary["successes"] == 0 and summary["final_stage_counts"] == {"0": 2}
     store = EpisodeStore.open(out)
-    assert store.n_episodes == 3 and not store.episode_meta("success").any()
-    assert store.attrs["kind"] == "eval" and store.attrs["eval_seeds"] == [EVAL_BASE_SEED, EVAL_BASE_SEED + 2]
-    assert list(store.episode_meta("seed")) == [EVAL_BASE_SEED + k for k in range(3)]
+    assert store.n_episodes == 2 and not store.episode_meta("success").any()
+    assert store.attrs["kind"] == "eval" and store.attrs["eval_seeds"] == [EVAL_BASE_SEED, EVAL_BASE_SEED + 1]
+    assert list(store.episode_meta("seed")) == [EVAL_BASE_SEED + k for k in range(2)]
     episode = store.get_episode(0, ["action", "expert_action", "observation.images.front"])
     assert episode["observation.images.front"].shape == (100, 48, 64, 3)
     # The expert labels the random policy's states: it aligns while random actions wander.

@@ -199,8 +199,8 @@ def _generate_rgbd(cli, out, n: int) -> None:
     assert root["data/reward"][ends[-1] - 1] == 5.0
 
 
-def test_factory_verifies_three_rgbd_episodes(cli, tmp_path) -> None:
-    _generate_rgbd(cli, tmp_path / "peg_side.zarr", 3)
+def test_factory_verifies_an_rgbd_episode(cli, tmp_path) -> None:
+    _generate_rgbd(cli, tmp_path / "peg_side.zarr", 1)  # 20 episodes: the slow test below
 
 
 @pytest.mark.slow
