@@ -177,8 +177,9 @@ def test_insertion_stores_a_chosen_camera_subset(tmp_path):
 
 def test_ray_backend_gives_the_same_bytes(tmp_path):
     pytest.importorskip("ray", reason="the ray backend is an extra: pip install -e '.[ray]'")
-    local, ray_out = tmp_path / "local.zarr", tmp_path / "ray.zarr"
+    local, shards, merged = tmp_path / "local.zarr", tmp_path / "ray", tmp_path / "merged.zarr"
     common = ("-t", "peg_stage", "-n", "2", "--image-size", SMALL, "--seed", "4")
     run_cli("run", *common, "-o", str(local), check=True)
-    run_cli("run", *common, "-o", str(ray_out), "--backend", "ray", "--workers", "2", check=True)
-    assert tree_digest(local, ROOT_ATTRS) == tree_digest(ray_out, ROOT_ATTRS)
+    run_cli("run", *common, "-o", str(shards), "--backend", "ray", "--workers", "2", check=True)
+    run_cli("merge", str(shards), "-o", str(merged), check=True)  # Ray workers write shards
+    assert tree_digest(local, ROOT_ATTRS) == tree_digest(merged, ROOT_ATTRS)
