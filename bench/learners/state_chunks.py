@@ -65,6 +65,8 @@ class Config:
     head: str = "regress"
     n_clusters: int = 64
     offset_weight: float = 1.0
+    episodes: int = 0  # > 0: use only the store's first ``episodes`` episodes (split among themselves)
+    steps: int = 0  # > 0: epochs = round(steps / batches per epoch), a fixed gradient-step budget
 
 
 class Normaliser:
@@ -150,10 +152,28 @@ def build_model(n_in: int, n_out: int, cfg: "Config") -> nn.Module:
     return KMeansHead(n_in, n_out, cfg) if cfg.head == "kmeans" else mlp(n_in, n_out, cfg.hidden, cfg.depth, cfg.dropout)
 
 
+class FirstEpisodes(SequenceDataset):
+    """``SequenceDataset`` over only the store's first ``first`` episodes (0: all), split among them
+    the same way (episode-level, shuffled with ``seed``); ``stats()`` follows the subset."""
+
+    def __init__(self, *args: Any, first: int = 0, **kwargs: Any) -> None:
+        self.first = first
+        super().__init__(*args, **kwargs)
+
+    def _split_episodes(self, split: str, val_ratio: float, seed: int) -> np.ndarray:
+        n = self.store.n_episodes if self.first <= 0 else min(self.first, self.store.n_episodes)
+        if split == "all":
+            return np.arange(n)
+        order = np.random.default_rng(seed).permutation(n)
+        n_val = int(round(val_ratio * n))
+        return np.sort(order[:n_val] if split == "val" else order[n_val:])
+
+
 def load_windows(path: str | Path, cfg: Config, split: str) -> tuple[np.ndarray, np.ndarray, SequenceDataset]:
     """All windows of a split as arrays: obs (N, n_obs, D) and actions (N, horizon, A)."""
-    ds = SequenceDataset(path, keys=[*cfg.obs_keys, cfg.label_key], n_obs_steps=cfg.n_obs_steps,
-                         horizon=cfg.horizon, split=split, val_ratio=cfg.val_ratio, seed=cfg.seed)
+    ds = FirstEpisodes(path, keys=[*cfg.obs_keys, cfg.label_key], n_obs_steps=cfg.n_obs_steps,
+                       horizon=cfg.horizon, split=split, val_ratio=cfg.val_ratio, seed=cfg.seed,
+                       first=cfg.episodes)
     obs, act = [], []
     for i in range(len(ds)):
         s = ds[i]
@@ -251,6 +271,9 @@ def train(data: str, out: str, cfg: Config, features: Features | None = None) ->
         return nn.functional.cross_entropy(logits, c) + cfg.offset_weight * residual.abs().mean()
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = max(1, len(X) // cfg.batch_size)
+    if cfg.steps > 0:
+        cfg.epochs = max(1, round(cfg.steps / steps_per_epoch))
+        print(f"--steps {cfg.steps}: {cfg.epochs} epochs of {steps_per_epoch} batches", flush=True)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=cfg.epochs * steps_per_epoch,
                                                 pct_start=0.05)
     lossf = nn.functional.l1_loss if cfg.loss == "l1" else nn.functional.mse_loss
@@ -378,7 +401,7 @@ def cli(argv: list[str] | None, train_fn, doc: str, data: str, out: str, extra_f
     t.add_argument("--out", default=out)
     defaults = Config()
     for name in ("n_obs_steps", "horizon", "n_action_steps", "hidden", "depth", "epochs", "batch_size", "seed",
-                 "threads", "n_clusters"):
+                 "threads", "n_clusters", "episodes", "steps"):
         t.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name))
     for name in ("dropout", "lr", "weight_decay", "obs_noise", "val_ratio", "offset_weight"):
         t.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(defaults, name))
