@@ -14,6 +14,7 @@ Everything time-varying goes out as whole columns (``send_columns``), one call p
 from __future__ import annotations
 
 import io
+import json
 import os
 import shutil
 import subprocess
@@ -140,8 +141,11 @@ def log_episode(rec: rr.RecordingStream, store: EpisodeStore, index: int, env, c
         task=str(attrs.get("task")), index=index, seed=seed,
         success=bool(store.episode_meta("success")[index]),
         episode_return=float(store.episode_meta("return")[index]), frames=frames))
-    rec.log("episode", rr.TextDocument(episode_markdown(store, index, frames),
-                                       media_type=rr.MediaType.MARKDOWN), static=True)
+    text = episode_markdown(store, index, frames)
+    drawn = base.randomization() if hasattr(base, "randomization") else {}
+    if drawn:  # the values reset(seed) drew for this episode (env kwarg randomize)
+        text += "\n\n**randomization**\n\n```json\n" + json.dumps(drawn, indent=1) + "\n```"
+    rec.log("episode", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
 
     viz_scene.log_static_geometry(rec, model)
     poses = viz_scene.scene_poses(model, base.data, episode["physics_state"], base.set_physics_state)
