@@ -7,6 +7,7 @@ per row goes to ``data/knobs/results.jsonl``; ``table`` prints the rows as a mar
 
     python bench/learners/knobs.py run --rows l6_k10,l6_k50,l6_k100,l6_k200,l6_n002,l6_n005
     python bench/learners/knobs.py run --rows tc100
+    python bench/learners/knobs.py run --rows l6_k100,l6_n002,l6_n005 --seed 1 --suffix _s1
     python bench/learners/knobs.py table
 
 Row ``l6_k100`` doubles as the noise-0 row of the DART comparison: the first 100 episodes of the
@@ -59,7 +60,7 @@ def sh(cmd: list[str], log: Path) -> str:
     return proc.stdout
 
 
-def run_row(name: str, steps: int, n_eval: int, suffix: str = "") -> dict:
+def run_row(name: str, steps: int, n_eval: int, suffix: str = "", seed: int = 0) -> dict:
     row = ROWS[name]
     OUT.mkdir(parents=True, exist_ok=True)
     log = OUT / f"{name}{suffix}.log"
@@ -72,7 +73,7 @@ def run_row(name: str, steps: int, n_eval: int, suffix: str = "") -> dict:
         gen_s = round(time.perf_counter() - t, 1)
     ckpt = OUT / f"{name}{suffix}.pt"
     train_out = sh([sys.executable, str(HERE / row["learner"]), "train", "--data", str(store), "--out", str(ckpt),
-                    *row["train"], "--steps", str(steps), "--episodes", str(row["episodes"])], log)
+                    *row["train"], "--steps", str(steps), "--episodes", str(row["episodes"]), "--seed", str(seed)], log)
     summary = json.loads(re.findall(r"checkpoint .*?; (\{.*\})", train_out)[-1])
     epochs = int(re.findall(r"\((\d+) epochs", train_out)[-1])
     t = time.perf_counter()
@@ -81,7 +82,7 @@ def run_row(name: str, steps: int, n_eval: int, suffix: str = "") -> dict:
                         "--workers", str(row.get("eval_workers", 1)), "--json"], log).strip().splitlines()[-1])
     eval_s = round(time.perf_counter() - t, 1)
     stages = ev["final_stage_counts"]
-    result = dict(row=name + suffix, store=str(store), episodes_used=row["episodes"] or row["n"],
+    result = dict(row=name + suffix, seed=seed, store=str(store), episodes_used=row["episodes"] or row["n"],
                   train_episodes=summary["episodes"], windows=summary["windows"], steps=steps, epochs=epochs,
                   train_s=summary["train_s"], eval_s=eval_s, gen_s=gen_s, n=ev["n"], successes=ev["successes"],
                   ci95=ev["success_ci95"], stage_ge3=sum(c for s, c in stages.items() if int(s) >= 3),
@@ -111,13 +112,14 @@ def main() -> None:
     r.add_argument("--steps", type=int, default=6000, help="gradient steps per training run")
     r.add_argument("--n-eval", type=int, default=50)
     r.add_argument("--suffix", default="", help="appended to the row name (checkpoint, log)")
+    r.add_argument("--seed", type=int, default=0, help="training seed (init, batches, val split)")
     sub.add_parser("table")
     args = ap.parse_args()
     if args.cmd == "table":
         table()
         return
     for name in args.rows.split(","):
-        run_row(name, args.steps, args.n_eval, args.suffix)
+        run_row(name, args.steps, args.n_eval, args.suffix, args.seed)
 
 
 if __name__ == "__main__":
