@@ -96,7 +96,7 @@ def test_bad_image_size():
     (["--workers", "0"], "--workers"),
     (["--backend", "nope"], "backend"),
     (["--image-size", "99999x99999"], "maximum side"),
-    (["--image-size", "4000x4000", "--cameras", "top,angle,left_wrist,right_wrist"], "GiB"),
+    (["--image-size", "4096x4096", "--cameras", "top,angle,left_wrist,right_wrist", "--workers", "64"], "GiB"),
 ])
 def test_impossible_settings_are_refused_before_a_store_exists(tmp_path, args, needle):
     out = tmp_path / "x.zarr"

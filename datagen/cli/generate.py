@@ -112,7 +112,8 @@ def run(
         expert_options={**stored.get("expert_options", {}), **parse_options(expert_option)},
         record_until=record_until or stored.get("record_until", "success"),
     )
-    store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format, backend=backend)
+    store = prepare_output(config, out, resume=resume, overwrite=overwrite, zarr_format=zarr_format, backend=backend,
+                           workers=workers)
     progress = Progress(
         TextColumn(f"[bold]{spec.name}[/bold]"), BarColumn(), TextColumn("{task.completed}/{task.total} verified"),
         TextColumn("{task.fields[attempted]} attempted"), TextColumn("yield {task.fields[yield_pct]:.0f}%"),

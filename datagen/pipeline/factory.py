@@ -12,17 +12,17 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
 
+from datagen.errors import ConfigError, StoreError
 from datagen.pipeline.attempt import AttemptResult
 from datagen.pipeline.config import GenerationConfig, recording_env
 from datagen.pipeline.rollout import RECORD_UNTIL
-from datagen.errors import ConfigError, StoreError
-from datagen.store.format import IMAGE_CODECS, EpisodeStore
-from experts import expert_options
-from datagen.pipeline.workers import check_workers, iter_attempts
 from datagen.pipeline.sinks import EpisodeSink, Sharded, ShardSink, SpoolSink
-from datagen.pipeline.writer import BackgroundWriter
+from datagen.pipeline.workers import check_workers, iter_attempts
+from datagen.pipeline.writer import QUEUE_DEPTH, BackgroundWriter
 from datagen.store import durable
+from datagen.store.format import IMAGE_CODECS, EpisodeStore, chunk_rows
 from datagen.store.sharded import ShardedDataset, is_sharded
+from experts import expert_options
 
 #: Root attributes that must agree for ``--resume`` to continue a store.
 #: Largest image side accepted (MuJoCo's offscreen buffer grows to it; beyond is a typo, not a camera).
@@ -56,8 +56,10 @@ class RunSummary:
         return 60.0 * self.verified / self.seconds if self.seconds else 0.0
 
 
-def validate_config(config: GenerationConfig) -> dict[str, Any]:
-    """Check task, cameras and sizes by building the env once; returns its description."""
+def validate_config(config: GenerationConfig, workers: int = 1, streamed: bool = False) -> dict[str, Any]:
+    """Check task, cameras and sizes by building the env once; returns its description.
+
+    ``streamed``: frames go to the store in blocks (``datagen run``) rather than whole episodes."""
     spec = config.spec
     if not math.isfinite(config.noise) or config.noise < 0:
         raise ConfigError(f"--noise must be a finite number >= 0, got {config.noise}")
@@ -73,7 +75,7 @@ def validate_config(config: GenerationConfig) -> dict[str, Any]:
         raise ConfigError(f"--image-size {size[0]}x{size[1]} is above the maximum side of {MAX_IMAGE_SIDE_PX} px")
     env = recording_env(spec, config.cameras, config.env_kwargs)
     base = env.unwrapped
-    _check_frame_memory(config, base.image_size, spec.max_episode_steps)
+    _check_frame_memory(config, base.image_size, spec.max_episode_steps, workers, streamed)
     described = {
         "fps": base.metadata["render_fps"],
         "image_size": list(base.image_size),
@@ -104,15 +106,21 @@ def _available_memory_bytes() -> int | None:
     return None  # not Linux: no check
 
 
-def _check_frame_memory(config: GenerationConfig, image_size: tuple[int, int], max_steps: int) -> None:
-    """Refuse a run whose per-episode frame buffers could not fit in the memory available now."""
+def _check_frame_memory(config: GenerationConfig, image_size: tuple[int, int], max_steps: int, workers: int,
+                        streamed: bool) -> None:
+    """Refuse a run whose frame buffers (all workers together) could not fit in the memory available now.
+
+    Streamed, a worker holds one block of frames per camera being rendered plus the writer's queue;
+    otherwise whole episodes."""
     height, width = image_size
     per_step = len(config.cameras) * height * width * (3 + (4 if config.depth else 0))
-    needed = per_step * max_steps
+    rows = min(max_steps, chunk_rows((height, width, 3), 1) * (QUEUE_DEPTH + 1)) if streamed else max_steps
+    needed = per_step * rows * workers
     available = _available_memory_bytes()
     if per_step and available is not None and needed > FRAME_MEMORY_SHARE * available:
-        raise ConfigError(f"--image-size {height}x{width} with {len(config.cameras)} camera(s) needs up to "
-                          f"{needed / 2**30:.1f} GiB of frames per episode; {available / 2**30:.1f} GiB is available")
+        raise ConfigError(f"--image-size {height}x{width} with {len(config.cameras)} camera(s) and {workers} "
+                          f"worker(s) needs up to {needed / 2**30:.1f} GiB of frame buffers; "
+                          f"{available / 2**30:.1f} GiB is available")
 
 
 def store_attrs(config: GenerationConfig, described: dict[str, Any]) -> dict[str, Any]:
@@ -179,10 +187,11 @@ def _normalise(value: Any) -> Any:
 
 
 def prepare_output(config: GenerationConfig, out: Path, *, resume: bool = False, overwrite: bool = False,
-                   zarr_format: int = 3, backend: str = "local") -> EpisodeStore | ShardedDataset:
+                   zarr_format: int = 3, backend: str = "local", workers: int = 1) -> EpisodeStore | ShardedDataset:
     """Validate the settings, then create (or reopen for resume) the output: one store, or for the
     Ray backend a sharded dataset that its workers write in parallel."""
-    return open_output(config, Path(out), resume, overwrite, zarr_format, validate_config(config),
+    described = validate_config(config, workers, streamed=True)
+    return open_output(config, Path(out), resume, overwrite, zarr_format, described,
                        sharded=backend == "ray")
 
 
