@@ -103,28 +103,23 @@ class Lite6State(TaskState):
     stage: float
 
 
-class Lite6Env(MujocoTaskEnv):
-    """Shared Lite6 cube scene; subclasses pick the success stage."""
+class Lite6Robot:
+    """The Lite6 arm and its pneumatic gripper as every Lite6 task sees them: the 7-D action (six joint
+    targets + valve command), ``agent_pos`` (joints + valve one-hot), the home start and its randomisation.
 
-    scene_xml = SCENE_XML
-    control_dt = 1.0 / 30.0  # 16 substeps of 1/480 s
-    default_cameras = ("side", "wrist")
-    default_image_size = (240, 320)
-    terminate_on_success = True
-    #: Reward stage at which the task succeeds.
-    success_stage: int = STAGE_HIGH
-    randomization_physics = PhysicsScope(bodies=("cube",), resizable_geoms=("cube",))
+    Mixed into a :class:`MujocoTaskEnv` before it; the task calls :meth:`_setup_robot` in ``_setup_task``
+    and :meth:`_place_robot_home` in ``_initialize_episode``."""
 
-    def _setup_task(self) -> None:
+    model: mujoco.MjModel
+    data: mujoco.MjData
+
+    def _setup_robot(self) -> None:
         m = self.model
         self._arm_qpos = self.qpos_indices(ARM_JOINTS)
         self._arm_dof = self.dof_indices(ARM_JOINTS)
         self._finger_qpos = self.qpos_indices(FINGER_JOINTS)
-        self._cube_qpos = m.joint("cube").qposadr[0]
-        self._cube_geom = m.geom("cube").id
         self._table_geom = m.geom("table").id
         self._pads = (m.geom("left_pad").id, m.geom("right_pad").id)
-        self._flange_site = m.site("attachment_site").id
         self._gripper_actuator = m.actuator("gripper").id
         self._arm_actuators = np.array([m.actuator(n).id for n in ARM_JOINTS])
         self.joint_ranges = m.actuator_ctrlrange[self._arm_actuators].copy()
@@ -141,17 +136,10 @@ class Lite6Env(MujocoTaskEnv):
         self.data.ctrl[self._arm_actuators] = np.clip(action[:6], self.joint_ranges[:, 0], self.joint_ranges[:, 1])
         self.data.ctrl[self._gripper_actuator] = GRIPPER_CTRL[gripper_state_of_command(action[6])]
 
-    def _initialize_episode(self, rng: np.random.Generator) -> None:
-        x, y, yaw = FIXED_CUBE
-        if self.mode == "random":
-            x = rng.uniform(*CUBE_X_RANGE)
-            y = rng.uniform(*CUBE_Y_RANGE)
-            yaw = rng.uniform(*CUBE_YAW_RANGE)
+    def _place_robot_home(self) -> None:
+        """Arm at the home pose with its servo targets there, fingers open, valve open."""
         self.data.qpos[self._arm_qpos] = HOME_QPOS
         self.data.qpos[self._finger_qpos] = [-FINGER_OPEN_M, FINGER_OPEN_M]
-        self.data.qpos[self._cube_qpos : self._cube_qpos + 7] = [
-            x, y, self.model.geom_size[self._cube_geom, 2], np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)
-        ]
         self.data.ctrl[self._arm_actuators] = HOME_QPOS
         self.data.ctrl[self._gripper_actuator] = GRIPPER_CTRL[OPEN]
 
@@ -162,7 +150,6 @@ class Lite6Env(MujocoTaskEnv):
         self.data.ctrl[self._arm_actuators] = q
         return {"arm": [round(float(v), 6) for v in q]}
 
-    # ------------------------------------------------------------ readings
     def joint_positions(self) -> np.ndarray:
         """The six arm joint angles (rad), float64 copy."""
         return self.data.qpos[self._arm_qpos].copy()
@@ -177,15 +164,47 @@ class Lite6Env(MujocoTaskEnv):
         one_hot[self.gripper_state()] = 1.0
         return np.concatenate([self.joint_positions(), one_hot]).astype(np.float32)
 
-    def environment_state(self) -> np.ndarray:
-        """Cube position (m) and quaternion (w x y z)."""
-        return self.data.qpos[self._cube_qpos : self._cube_qpos + 7].astype(np.float32)
-
     def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         margin = 0.05  # soft joint limits let a joint pass its range by a few mrad under load
         low = np.concatenate([self.joint_ranges[:, 0] - margin, np.zeros(3)])
         high = np.concatenate([self.joint_ranges[:, 1] + margin, np.ones(3)])
         return low.astype(np.float32), high.astype(np.float32)
+
+
+class Lite6Env(Lite6Robot, MujocoTaskEnv):
+    """Shared Lite6 cube scene; subclasses pick the success stage."""
+
+    scene_xml = SCENE_XML
+    control_dt = 1.0 / 30.0  # 16 substeps of 1/480 s
+    default_cameras = ("side", "wrist")
+    default_image_size = (240, 320)
+    terminate_on_success = True
+    #: Reward stage at which the task succeeds.
+    success_stage: int = STAGE_HIGH
+    randomization_physics = PhysicsScope(bodies=("cube",), resizable_geoms=("cube",))
+
+    def _setup_task(self) -> None:
+        m = self.model
+        self._setup_robot()
+        self._cube_qpos = m.joint("cube").qposadr[0]
+        self._cube_geom = m.geom("cube").id
+        self._flange_site = m.site("attachment_site").id
+
+    def _initialize_episode(self, rng: np.random.Generator) -> None:
+        x, y, yaw = FIXED_CUBE
+        if self.mode == "random":
+            x = rng.uniform(*CUBE_X_RANGE)
+            y = rng.uniform(*CUBE_Y_RANGE)
+            yaw = rng.uniform(*CUBE_YAW_RANGE)
+        self._place_robot_home()
+        self.data.qpos[self._cube_qpos : self._cube_qpos + 7] = [
+            x, y, self.model.geom_size[self._cube_geom, 2], np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)
+        ]
+
+    # ------------------------------------------------------------ readings
+    def environment_state(self) -> np.ndarray:
+        """Cube position (m) and quaternion (w x y z)."""
+        return self.data.qpos[self._cube_qpos : self._cube_qpos + 7].astype(np.float32)
 
     def task_state(self) -> Lite6State:
         """Arm and TCP, finger positions, cube pose, pad/table contacts, lift height, stage."""

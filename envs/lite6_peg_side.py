@@ -38,12 +38,10 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from gymnasium import spaces
 
 import assets
 from envs.base import MujocoTaskEnv
-from envs.lite6 import (ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN_M, GRIPPER_CTRL, HOME_QPOS, OPEN, SCENE_XML,
-                        START_JOINT_NOISE_RAD, gripper_state_of_command)
+from envs.lite6 import SCENE_XML, Lite6Robot
 from envs.registry import TaskSpec, register_task
 from envs.state import ArmState, Pose, TaskState
 
@@ -213,7 +211,7 @@ def build_peg_side_spec() -> mujoco.MjSpec:
     return spec
 
 
-class Lite6PegInsertionSideEnv(MujocoTaskEnv):
+class Lite6PegInsertionSideEnv(Lite6Robot, MujocoTaskEnv):
     """Grasp a peg lying on the table and insert it sideways into a hole in a box (see the module doc)."""
 
     control_dt = 1.0 / 30.0
@@ -226,17 +224,12 @@ class Lite6PegInsertionSideEnv(MujocoTaskEnv):
 
     def _setup_task(self) -> None:
         m = self.model
-        self._arm_qpos, self._finger_qpos = self.qpos_indices(ARM_JOINTS), self.qpos_indices(FINGER_JOINTS)
+        self._setup_robot()
         self._peg_qpos = m.joint("peg").qposadr[0]
         self._peg_body, self._box_mocap = m.body("peg").id, m.body("box").mocapid[0]
         self._peg_geom, self._head_geom = m.geom("peg").id, m.geom("peg_head").id
         self._wall_geoms = tuple(m.geom(f"box_{w}").id for w in WALLS)
         self._liner_geoms = tuple(m.geom(f"hole_liner_{w}").id for w in WALLS)
-        self._table_geom = m.geom("table").id
-        self._pads = (m.geom("left_pad").id, m.geom("right_pad").id)
-        self._gripper_actuator = m.actuator("gripper").id
-        self._arm_actuators = np.array([m.actuator(n).id for n in ARM_JOINTS])
-        self.joint_ranges = m.actuator_ctrlrange[self._arm_actuators].copy()
         self.layout = PegSideLayout.sample(None)
         self._apply_layout(self.layout)
 
@@ -264,18 +257,6 @@ class Lite6PegInsertionSideEnv(MujocoTaskEnv):
         mujoco.mj_setConst(m, self.data)  # invweights (constraint scaling) follow the new mass
 
     # ---------------------------------------------------------------- hooks
-    def _make_action_space(self) -> spaces.Space:
-        low = np.append(self.joint_ranges[:, 0], -1.0).astype(np.float32)
-        high = np.append(self.joint_ranges[:, 1], 1.0).astype(np.float32)
-        return spaces.Box(low, high, dtype=np.float32)
-
-    def _apply_action(self, action: Any) -> None:
-        action = np.asarray(action, dtype=np.float64).reshape(7)
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"Lite6 action must be finite, got {action}")
-        self.data.ctrl[self._arm_actuators] = np.clip(action[:6], self.joint_ranges[:, 0], self.joint_ranges[:, 1])
-        self.data.ctrl[self._gripper_actuator] = GRIPPER_CTRL[gripper_state_of_command(action[6])]
-
     def _initialize_episode(self, rng: np.random.Generator) -> None:
         self.layout = PegSideLayout.sample(rng if self.mode == "random" else None)
         self._apply_layout(self.layout)
@@ -286,35 +267,9 @@ class Lite6PegInsertionSideEnv(MujocoTaskEnv):
         bx, by, byaw = lay.box_xy_yaw
         self.data.mocap_pos[self._box_mocap] = [bx, by, lay.box_half]
         self.data.mocap_quat[self._box_mocap] = _yaw_quat(byaw)
-        self.data.qpos[self._arm_qpos] = HOME_QPOS
-        self.data.qpos[self._finger_qpos] = [-FINGER_OPEN_M, FINGER_OPEN_M]
-        self.data.ctrl[self._arm_actuators] = HOME_QPOS
-        self.data.ctrl[self._gripper_actuator] = GRIPPER_CTRL[OPEN]
-
-    def _randomize_start(self, rng: np.random.Generator) -> dict[str, Any]:
-        """``randomize=("start",)``: arm joints (and servo targets) uniform within the Lite6 tasks' spread of home."""
-        q = HOME_QPOS + rng.uniform(-START_JOINT_NOISE_RAD, START_JOINT_NOISE_RAD, len(ARM_JOINTS))
-        self.data.qpos[self._arm_qpos] = q
-        self.data.ctrl[self._arm_actuators] = q
-        return {"arm": [round(float(v), 6) for v in q]}
+        self._place_robot_home()
 
     # ------------------------------------------------------------- readings
-    def joint_positions(self) -> np.ndarray:
-        """The six arm joint angles (rad), float64 copy."""
-        return self.data.qpos[self._arm_qpos].copy()
-
-    def agent_pos(self) -> np.ndarray:
-        """Joint angles (rad) and the gripper state one-hot (open, off, close), as the Lite6 tasks."""
-        one_hot = np.zeros(3)
-        one_hot[int(np.argmin(np.abs(GRIPPER_CTRL - self.data.ctrl[self._gripper_actuator])))] = 1.0
-        return np.concatenate([self.joint_positions(), one_hot]).astype(np.float32)
-
-    def _agent_pos_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        margin = 0.05  # soft joint limits let a joint pass its range by a few mrad under load
-        low = np.concatenate([self.joint_ranges[:, 0] - margin, np.zeros(3)])
-        high = np.concatenate([self.joint_ranges[:, 1] + margin, np.ones(3)])
-        return low.astype(np.float32), high.astype(np.float32)
-
     def hole_pose(self) -> Pose:
         """The hole frame: entrance centre, x into the box."""
         box_pos, quat = self.data.mocap_pos[self._box_mocap], self.data.mocap_quat[self._box_mocap].copy()

@@ -12,6 +12,7 @@ own clock (one control period per ``act``).
 
 from __future__ import annotations
 
+import abc
 from typing import Any
 
 import gymnasium as gym
@@ -61,8 +62,11 @@ def top_down_pose(position: np.ndarray, yaw: float) -> SE3:
     return SE3.from_rotation_and_translation(SO3.from_z_radians(yaw) @ TOP_DOWN, np.asarray(position, float))
 
 
-class Lite6Expert(ArmExpert):
-    """Top-down grasp of the cube, then lift; joint targets from mink IK every control step."""
+class Lite6ArmExpert(ArmExpert):
+    """What every Lite6 expert shares: one TCP frame, IK over the six joints pulled to the home posture,
+    a clock of whole control periods, re-sync after a drift, one phase script starting at ``approach``.
+
+    Subclasses write ``_phases`` and may set per-episode fields in ``_reset_episode``."""
 
     frames = {"arm": "tcp"}
     arm_joints = {"arm": ARM_JOINTS}
@@ -77,8 +81,15 @@ class Lite6Expert(ArmExpert):
             iterations=IK_ITERATIONS,
         )
 
-    def _arms(self, state: Lite6State) -> dict[str, ArmState]:
+    def _arms(self, state: Any) -> dict[str, ArmState]:
         return {"arm": state.arm}
+
+    @abc.abstractmethod
+    def _phases(self) -> list[Phase]:
+        """The task's phase script; the first phase run is ``approach``."""
+
+    def _reset_episode(self) -> None:
+        """Per-episode fields of a subclass (none by default)."""
 
     # ----------------------------------------------------------- protocol
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
@@ -89,7 +100,7 @@ class Lite6Expert(ArmExpert):
         posture[self._arm_q["arm"]] = HOME_QPOS
         self._ik.set_posture(posture)
         self._t = 0.0
-        self._yaw = 0.0
+        self._reset_episode()
         self._sync_ik(state)
         script = Script(self._phases(), self._ik.frame_pose("tcp"), state.arm.gripper, handoff="segment")
         self.scripts = {"arm": script}
@@ -103,6 +114,13 @@ class Lite6Expert(ArmExpert):
         q, grippers = self._tick(self._t, state)
         self._t += self._dt
         return np.append(self._arm_q_of(q, "arm"), grippers["arm"]).astype(np.float32)
+
+
+class Lite6Expert(Lite6ArmExpert):
+    """Top-down grasp of the cube, then lift; joint targets from mink IK every control step."""
+
+    def _reset_episode(self) -> None:
+        self._yaw = 0.0
 
     # ------------------------------------------------------------- phases
     def _phases(self) -> list[Phase[Lite6State]]:

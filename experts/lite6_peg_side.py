@@ -21,19 +21,13 @@ an insertion that stalls backs out to the pre-insertion pose and tries again.
 
 from __future__ import annotations
 
-from typing import Any
-
-import gymnasium as gym
 import numpy as np
 from mink.lie import SE3, SO3
 
-from envs.lite6 import ARM_JOINTS, CLOSE, GRIPPER_CTRL, HOME_QPOS, OPEN, robot_model
-from envs.lite6_peg_side import GRASP_FROM_HEAD_M, PegSideState
-from envs.state import ArmState
-from experts.arm import ArmExpert
-from experts.ik import FrameSpec, IKSolver
+from envs.lite6_peg_side import PegSideState
+from experts.lite6 import CLOSE_CMD, OPEN_CMD, Lite6ArmExpert, top_down_pose
 from experts.paths import pose_of
-from experts.script import Phase, Script
+from experts.script import Phase
 
 PREGRASP_M = 0.08  # TCP above the grasp point before the descent
 GRASP_DZ_M = 0.002  # TCP this far above the peg axis: pads 8-11 mm above the table
@@ -53,19 +47,8 @@ CLOSE_MIN_S, CLOSE_TIMEOUT_S = 0.2, 0.6
 INSERT_TIMEOUT_S = 2.5  # then back out and re-align
 LOST_M = 0.03  # grasp point this far from the TCP while carrying = dropped
 RETREAT_S, RETREAT_DZ_M = 0.6, 0.1
-JOINT_SPEED_RADPS = 2.5  # IK joint-speed cap, as the Lite6 cube expert
-POSTURE_COST = 1e-3
-IK_ITERATIONS = 20
-RESYNC_RAD = 0.3  # restart the IK from the measured joints when they are this far from its solution
-TOP_DOWN = SO3.from_matrix(np.diag([1.0, -1.0, -1.0]))  # tool z down, tool x = world x
-OPEN_CMD, CLOSE_CMD = float(GRIPPER_CTRL[OPEN]), float(GRIPPER_CTRL[CLOSE])
 #: The peg's square section looks the same after quarter turns about its axis.
 QUARTER_TURNS = [SO3.from_x_radians(k * np.pi / 2) for k in range(4)]
-
-
-def top_down_pose(position: np.ndarray, yaw: float) -> SE3:
-    """TCP pose pointing down at ``position`` with the tool x axis at ``yaw``."""
-    return SE3.from_rotation_and_translation(SO3.from_z_radians(yaw) @ TOP_DOWN, np.asarray(position, float))
 
 
 def with_height(pose: SE3, z: float) -> SE3:
@@ -98,49 +81,12 @@ def tcp_for_head_at(state: PegSideState, depth: float) -> SE3:
     return best
 
 
-class Lite6PegSideExpert(ArmExpert):
+class Lite6PegSideExpert(Lite6ArmExpert):
     """Grasp the peg behind its head, carry it onto the hole axis and push it in; joint targets from mink IK."""
 
-    frames = {"arm": "tcp"}
-    arm_joints = {"arm": ARM_JOINTS}
-
-    def _make_ik(self, control_dt: float) -> IKSolver:
-        return IKSolver(
-            robot_model(),
-            [FrameSpec("tcp", position_cost=1.0, orientation_cost=0.5)],
-            posture_cost=POSTURE_COST,
-            velocity_limits={name: JOINT_SPEED_RADPS for name in ARM_JOINTS},
-            dt=control_dt / IK_ITERATIONS,
-            iterations=IK_ITERATIONS,
-        )
-
-    def _arms(self, state: PegSideState) -> dict[str, ArmState]:
-        return {"arm": state.arm}
-
-    # ----------------------------------------------------------- protocol
-    def reset(self, env: gym.Env, seed: int | None = None) -> None:
-        """Bind to ``env`` for a new episode (deterministic policy: the seed is unused)."""
-        state = self._bind(env)
-        self._dt = self._ik_dt
-        posture = self._ik.q
-        posture[self._arm_q["arm"]] = HOME_QPOS
-        self._ik.set_posture(posture)
-        self._t = 0.0
+    def _reset_episode(self) -> None:
         self.regrasps = 0
         self.reinsertions = 0
-        self._sync_ik(state)
-        script = Script(self._phases(), self._ik.frame_pose("tcp"), state.arm.gripper, handoff="segment")
-        self.scripts = {"arm": script}
-        script.goto("approach", self._t, state)
-
-    def act(self, obs: Any) -> np.ndarray:
-        """Joint targets (rad) + gripper command for the current state."""
-        state = self._env.unwrapped.task_state()
-        if np.max(np.abs(state.arm.joints - self._arm_q_of(self._ik.q, "arm"))) > RESYNC_RAD:
-            self._sync_ik(state)
-        q, grippers = self._tick(self._t, state)
-        self._t += self._dt
-        return np.append(self._arm_q_of(q, "arm"), grippers["arm"]).astype(np.float32)
 
     # ------------------------------------------------------------- phases
     def _phases(self) -> list[Phase[PegSideState]]:
