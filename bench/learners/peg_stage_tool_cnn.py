@@ -11,7 +11,7 @@ transform -- row and column sums of a soft "yellow" mask (the hole plate is the 
 in view) -- then an MLP 448 -> 256 x 3 -> per-axis logits + aux. Task-specific: it relies on the
 plate's colour (it would not survive ``--randomize color``).
 
-``--model cnn`` (default; 48/50 after 9.3 min of training): 4 convolutions (5x5/2, 3x3/2, 3x3, 3x3; optional BatchNorm) + ReLU in
+``--model cnn`` (default; 50/50 with 50 demos, 48/50 with 150): 4 convolutions (5x5/2, 3x3/2, 3x3, 3x3; optional BatchNorm) + ReLU in
 bfloat16 autocast -> 1x1 keypoint maps -> spatial soft-argmax (sub-pixel x, y per map) and global
 average pooling -> MLP -> per-axis logits and the 3 auxiliary regressions. Augmentation: random
 shift (+-``--shift`` px, the same for both frames; the peg and the plate move together, so the
