@@ -227,6 +227,33 @@ def test_diffusion_policy_names_cameras_when_there_are_several(peg, tmp_path):
     np.testing.assert_array_equal(root["data/state"][:], store.array("observation.state")[:])
 
 
+def _dp_datasets_available() -> bool:
+    if not (DP_PYTHON.exists() and (DP_SRC / "diffusion_policy/dataset/pusht_image_dataset.py").exists()):
+        return False
+    probe = subprocess.run([str(DP_PYTHON), "-c", "import torch, numba, zarr"], capture_output=True)
+    return probe.returncode == 0
+
+
+@pytest.mark.skipif(not _dp_datasets_available(),
+                    reason="no /tmp/dp-venv with zarr 2.x + torch + numba, or no diffusion_policy checkout at DP_SRC")
+def test_diffusion_policy_pusht_dataset_classes_read_the_export(pusht, tmp_path):
+    out = tmp_path / "pusht_dp.zarr"
+    export(pusht, out, "diffusion-policy")
+    result = subprocess.run([str(DP_PYTHON), str(LEARNERS / "dp_pusht_datasets.py"), str(DP_SRC), str(out)],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    facts = json.loads(result.stdout.strip().splitlines()[-1])
+    store = EpisodeStore.open(pusht)
+    height, width = store.array("observation.images.top").shape[1:3]
+    assert facts["image_obs_shapes"] == {"image": [16, 3, height, width], "agent_pos": [16, 2]}
+    assert facts["image_action_shape"] == [16, 2] and facts["lowdim_obs_shape"] == [16, 20]  # 9 keypoints + agent
+    assert facts["image_len"] == facts["lowdim_len"] > 0
+    # Sample 0 starts at step 0 with one step of padding before it: its second frame is the store's first row.
+    np.testing.assert_allclose(facts["image_agent_pos_0"], store.array("observation.state")[0], rtol=1e-6)
+    assert facts["image_normalizer"] == ["action", "agent_pos", "image"]
+    assert facts["lowdim_normalizer"] == ["action", "obs"]
+
+
 @pytest.mark.skipif(not (DP_PYTHON.exists() and (DP_SRC / "diffusion_policy/common/replay_buffer.py").exists()),
                     reason="no /tmp/dp-venv (zarr 2.x) or no diffusion_policy checkout at DP_SRC")
 def test_diffusion_policy_replay_buffer_reads_the_export(pusht, tmp_path):
