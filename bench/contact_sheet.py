@@ -14,7 +14,6 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
 from PIL import Image, ImageDraw
 
 import envs  # noqa: F401  (before mujoco: picks the headless GL backend)

@@ -4,7 +4,6 @@ byte-identical to writing the episode whole, and with bounded memory (slow: a 10
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 from pathlib import Path
 

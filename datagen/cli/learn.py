@@ -137,7 +137,7 @@ def dagger(
 ) -> None:
     """DAgger: roll out, label every visited state with the expert, append, retrain; failures are kept."""
     from datagen.pipeline.config import GenerationConfig
-    from datagen.pipeline.factory import store_attrs, validate_config
+    from datagen.pipeline.factory import check_resumable, store_attrs, validate_config
     from datagen.store.format import EpisodeStore
     from datagen.tools.dagger import DAGGER_BASE_SEED, call_train_hook, load_train_hook, parse_betas, run_dagger
     from datagen.tools.policies import load_policy
@@ -157,9 +157,7 @@ def dagger(
              "policy_args": config.policy_args, "train": train, "obs_type": obs_type, "dagger_episodes": episodes}
     if resume and out.exists():
         store = EpisodeStore.open(out, mode="r+")
-        for key in ("task", "kind", "base_seed", "dagger_episodes", "cameras"):
-            if store.attrs.get(key) != attrs[key] and not (key == "cameras" and list(attrs[key]) == store.attrs.get(key)):
-                raise ConfigError(f"cannot resume {out}: its {key} is {store.attrs.get(key)!r}, this run asks {attrs[key]!r}")
+        check_resumable(store, attrs, ("task", "kind", "base_seed", "dagger_episodes", "cameras"))
     else:
         store = EpisodeStore.create(out, attrs, overwrite=overwrite)
 

@@ -163,18 +163,23 @@ def open_output(config: GenerationConfig, out: Path, resume: bool, overwrite: bo
             raise StoreError(f"cannot resume {out} with this backend: it is {'' if is_sharded(out) else 'not '}a "
                              "sharded dataset (--backend ray writes one)")
         store = ShardedDataset.open(out) if sharded else EpisodeStore.open(out, mode="r+")
-        wanted = store_attrs(config, described)
-        for key in RESUME_KEYS:
-            # Stores written before expert options existed ran the spec's defaults.
-            stored = store.attrs.get(key, wanted[key] if key in ("expert_options", "record_until") else None)
-            if _normalise(stored) != _normalise(wanted[key]):
-                raise StoreError(f"cannot resume {out}: its {key} is {store.attrs.get(key)!r}, this run asks {wanted[key]!r}")
+        check_resumable(store, store_attrs(config, described), RESUME_KEYS)
         return store
     if zarr_format not in (2, 3):
         raise ConfigError(f"--zarr-format must be 2 or 3, got {zarr_format}")
     if sharded:
         return ShardedDataset.create(out, store_attrs(config, described), zarr_format=zarr_format, overwrite=overwrite)
     return EpisodeStore.create(out, store_attrs(config, described), zarr_format=zarr_format, overwrite=overwrite)
+
+
+def check_resumable(store: EpisodeStore | ShardedDataset, wanted: dict[str, Any], keys: tuple[str, ...]) -> None:
+    """Refuse to continue ``store`` when any of its ``keys`` attributes disagrees with this run's."""
+    for key in keys:
+        # Stores written before expert options and --record-until existed ran the defaults.
+        stored = store.attrs.get(key, wanted[key] if key in ("expert_options", "record_until") else None)
+        if _normalise(stored) != _normalise(wanted[key]):
+            raise StoreError(f"cannot resume {store.path}: its {key} is {store.attrs.get(key)!r}, "
+                             f"this run asks {wanted[key]!r}")
 
 
 def _normalise(value: Any) -> Any:

@@ -22,6 +22,7 @@ from datagen.errors import ConfigError
 from datagen.pipeline.attempt import episode_arrays
 from datagen.pipeline.config import recording_env
 from datagen.pipeline.rollout import Rollout, action_dtype, compare_states, replay_actions
+from datagen.pipeline.workers import iter_ordered
 from datagen.tools.policies import load_policy
 from envs.base import OBS_TYPES
 from envs.registry import get_task
@@ -189,8 +190,6 @@ def evaluate(config: EvalConfig, n: int, base_seed: int = EVAL_BASE_SEED, *, wor
 
     ``store`` (an :class:`~datagen.store.format.EpisodeStore`) receives every rollout, success or not;
     ``video`` (a :class:`~datagen.tools.rollout_video.RolloutVideo`) every rollout's frames."""
-    from datagen.pipeline.workers import iter_ordered
-
     if n < 1:
         raise ConfigError(f"--n must be at least 1, got {n}")
     outcomes: list[EpisodeOutcome] = []
