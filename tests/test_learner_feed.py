@@ -47,6 +47,17 @@ def test_split_is_by_episode_and_stats_cover_the_split(store_path):
     np.testing.assert_allclose(stats["max"], rows.max(0))
 
 
+def test_max_episodes_keeps_the_first_episodes_and_splits_among_them(store_path):
+    keys = ["observation.state", "action"]
+    first3 = SequenceDataset(store_path, keys=keys, split="all", max_episodes=3)
+    assert list(first3.episodes) == [0, 1, 2]
+    assert len(first3) == int(EpisodeStore.open(store_path).episode_lengths()[:3].sum())
+    train = SequenceDataset(store_path, keys=keys, split="train", val_ratio=0.34, seed=1, max_episodes=3)
+    val = SequenceDataset(store_path, keys=keys, split="val", val_ratio=0.34, seed=1, max_episodes=3)
+    assert sorted([*train.episodes, *val.episodes]) == [0, 1, 2] and len(val.episodes) == 1
+    assert list(SequenceDataset(store_path, keys=keys, split="all", max_episodes=99).episodes) == [0, 1, 2, 3, 4]
+
+
 def test_expert_label_wrapper_labels_a_random_policy():
     env = ExpertLabel(gym.make("datagen/PegStage-v0", obs_type="state"), PegStageExpert())
     obs, info = env.reset(seed=0)

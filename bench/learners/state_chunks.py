@@ -152,28 +152,11 @@ def build_model(n_in: int, n_out: int, cfg: "Config") -> nn.Module:
     return KMeansHead(n_in, n_out, cfg) if cfg.head == "kmeans" else mlp(n_in, n_out, cfg.hidden, cfg.depth, cfg.dropout)
 
 
-class FirstEpisodes(SequenceDataset):
-    """``SequenceDataset`` over only the store's first ``first`` episodes (0: all), split among them
-    the same way (episode-level, shuffled with ``seed``); ``stats()`` follows the subset."""
-
-    def __init__(self, *args: Any, first: int = 0, **kwargs: Any) -> None:
-        self.first = first
-        super().__init__(*args, **kwargs)
-
-    def _split_episodes(self, split: str, val_ratio: float, seed: int) -> np.ndarray:
-        n = self.store.n_episodes if self.first <= 0 else min(self.first, self.store.n_episodes)
-        if split == "all":
-            return np.arange(n)
-        order = np.random.default_rng(seed).permutation(n)
-        n_val = int(round(val_ratio * n))
-        return np.sort(order[:n_val] if split == "val" else order[n_val:])
-
-
 def load_windows(path: str | Path, cfg: Config, split: str) -> tuple[np.ndarray, np.ndarray, SequenceDataset]:
     """All windows of a split as arrays: obs (N, n_obs, D) and actions (N, horizon, A)."""
-    ds = FirstEpisodes(path, keys=[*cfg.obs_keys, cfg.label_key], n_obs_steps=cfg.n_obs_steps,
-                       horizon=cfg.horizon, split=split, val_ratio=cfg.val_ratio, seed=cfg.seed,
-                       first=cfg.episodes)
+    ds = SequenceDataset(path, keys=[*cfg.obs_keys, cfg.label_key], n_obs_steps=cfg.n_obs_steps,
+                         horizon=cfg.horizon, split=split, val_ratio=cfg.val_ratio, seed=cfg.seed,
+                         max_episodes=cfg.episodes)
     obs, act = [], []
     for i in range(len(ds)):
         s = ds[i]

@@ -39,7 +39,9 @@ class SequenceDataset:
         split: str = "train",
         val_ratio: float = 0.0,
         seed: int = 0,
+        max_episodes: int | None = None,
     ) -> None:
+        """``max_episodes``: use only the store's first N committed episodes (the split is among them)."""
         if split not in SPLITS:
             raise ConfigError(f"split must be one of {SPLITS}, got {split!r}")
         if n_obs_steps < 1 or horizon < 1:
@@ -53,16 +55,18 @@ class SequenceDataset:
         if missing:
             raise ConfigError(f"keys {missing} are not in the store; it has {available}")
         self.n_obs_steps, self.horizon, self.action_offset = n_obs_steps, horizon, action_offset
+        n = self.store.n_episodes
+        self.n_available = n if not max_episodes or max_episodes <= 0 else min(int(max_episodes), n)
         self.episodes = self._split_episodes(split, val_ratio, seed)
         # Low-dimensional arrays are small: hold them in memory; images stay on disk (chunked reads).
         self._cache = {k: self.store.array(k)[: self.store.n_steps] for k in self.keys if not is_frame_key(k)}
         self._index = self._build_index()
 
     def _split_episodes(self, split: str, val_ratio: float, seed: int) -> np.ndarray:
-        order = np.random.default_rng(seed).permutation(self.store.n_episodes)
-        n_val = int(round(val_ratio * self.store.n_episodes))
+        order = np.random.default_rng(seed).permutation(self.n_available)
+        n_val = int(round(val_ratio * self.n_available))
         if split == "all":
-            return np.arange(self.store.n_episodes)
+            return np.arange(self.n_available)
         chosen = order[:n_val] if split == "val" else order[n_val:]
         return np.sort(chosen)
 
