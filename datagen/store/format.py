@@ -47,7 +47,7 @@ import numpy as np
 import zarr
 
 from datagen.errors import StoreError, StoreExistsError
-from datagen.store import durable
+from datagen.store import durable, layout
 from datagen.store.append import EpisodeAppender
 from datagen.store.layout import (DEPTH_PREFIX, IMAGE_CODECS, IMAGE_PREFIX, IMAGE_PREFIXES, META_FIELDS, SCHEMA,
                                   RepairReport, committed_prefix, compressor, depth_key, image_key, is_frame_key,
@@ -255,15 +255,11 @@ class EpisodeStore:
 
     def episode_lengths(self) -> np.ndarray:
         """Steps per committed episode."""
-        return np.diff(np.concatenate([[0], self.episode_ends]))
+        return layout.episode_lengths(self._ends)
 
     def episode_slice(self, index: int) -> slice:
         """Rows of episode ``index`` (negative counts from the end)."""
-        if not -self.n_episodes <= index < self.n_episodes:
-            raise StoreError(f"episode {index} out of range: the store has {self.n_episodes} episodes")
-        index %= self.n_episodes
-        start = self._ends[index - 1] if index > 0 else 0
-        return slice(start, self._ends[index])
+        return layout.episode_rows(self._ends, index, "the store")
 
     def data_keys(self) -> list[str]:
         """Names of the per-step arrays."""

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import zarr
 
+from datagen.errors import StoreError
+
 SCHEMA = "mujoco-datagen/1"
 META_FIELDS = {"seed": np.int64, "success": np.bool_, "return": np.float32, "attempt": np.int64}
 IMAGE_PREFIX = "observation.images."
@@ -53,6 +55,20 @@ def compressor(zarr_format: int, key: str, image_codec: str = "lz4") -> Any:
     from zarr.codecs import BloscCodec
 
     return BloscCodec(cname=cname, clevel=level, shuffle="noshuffle" if image else "bitshuffle")
+
+
+def episode_rows(ends: Any, index: int, where: str) -> slice:
+    """Rows of episode ``index`` (negative counts from the end) given exclusive cumulative ``ends``."""
+    n = len(ends)
+    if not -n <= index < n:
+        raise StoreError(f"episode {index} out of range: {where} has {n} episodes")
+    index %= n
+    return slice(int(ends[index - 1]) if index else 0, int(ends[index]))
+
+
+def episode_lengths(ends: Any) -> np.ndarray:
+    """Steps per episode given exclusive cumulative ``ends``."""
+    return np.diff(np.concatenate([[0], np.asarray(ends, dtype=np.int64)]))
 
 
 def committed_prefix(ends: np.ndarray) -> int | None:

@@ -24,7 +24,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from datagen.errors import StoreError, StoreExistsError
-from datagen.store import durable
+from datagen.store import durable, layout
 from datagen.store.format import META_FIELDS, EpisodeStore
 
 SHARDED_SCHEMA = "mujoco-datagen-shards/1"
@@ -163,13 +163,10 @@ class ShardedStore:
         return self._ends.copy()
 
     def episode_lengths(self) -> np.ndarray:
-        return np.diff(np.concatenate([[0], self._ends]))
+        return layout.episode_lengths(self._ends)
 
     def episode_slice(self, index: int) -> slice:
-        if not -self.n_episodes <= index < self.n_episodes:
-            raise StoreError(f"episode {index} out of range: the dataset has {self.n_episodes} episodes")
-        index %= self.n_episodes
-        return slice(int(self._ends[index - 1]) if index else 0, int(self._ends[index]))
+        return layout.episode_rows(self._ends, index, "the dataset")
 
     def data_keys(self) -> list[str]:
         return self._episodes[0][0].data_keys() if self._episodes else []
