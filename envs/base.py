@@ -19,7 +19,7 @@ from gymnasium import spaces
 
 import assets
 from envs.errors import TaskConfigError
-from envs.randomization import PhysicsScope, Randomizer, group_rng, parse_randomize
+from envs.randomization import PhysicsScope, Randomizer, group_rng, parse_randomize, parse_redraw
 from envs.rendering import CameraRenderer, apply_image_quality
 from envs.state import Pose, TaskState
 
@@ -70,6 +70,8 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
         mode: str = "random",
         image_quality: str = "scene",
         randomize: Sequence[str] | str | None = None,
+        rerandomize: Sequence[str] | str | None = None,
+        appearance_seed: int = 0,
     ) -> None:
         if obs_type not in OBS_TYPES:
             raise TaskConfigError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
@@ -80,6 +82,9 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
         self.obs_type = obs_type
         self.mode = mode
         self.randomize = parse_randomize(randomize)
+        # Appearance groups drawn from (appearance_seed, episode seed) instead: a stored episode's new look.
+        self.rerandomize = parse_redraw(rerandomize)
+        self.appearance_seed = int(appearance_seed)
         self.render_mode = render_mode
         self.image_size = tuple(int(v) for v in (image_size or self.default_image_size))
         if len(self.image_size) != 2 or min(self.image_size) < 1:
@@ -87,8 +92,9 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
 
         self.model = self._build_model()
         apply_image_quality(self.model, image_quality)
-        self._randomizer = (Randomizer(self.model, self.randomize, self.randomization_physics)
-                            if self.randomize else None)
+        self._randomizer = (Randomizer(self.model, self.randomize, self.randomization_physics,
+                                       redraw=self.rerandomize, redraw_seed=self.appearance_seed)
+                            if self.randomize or self.rerandomize else None)
         self._randomization: dict[str, Any] = {}
         self.data = mujoco.MjData(self.model)
         self.n_substeps = max(1, round(self.control_dt / self.model.opt.timestep))
@@ -176,6 +182,10 @@ class MujocoTaskEnv(gym.Env, abc.ABC):
         if "start" in self.randomize:
             values["start"] = self._randomize_start(group_rng(seed, "start"))
         self._randomization = {"seed": seed, "groups": list(self.randomize), **values}
+        if self.rerandomize:
+            self._randomization["rerandomized"] = {"groups": list(self.rerandomize),
+                                                   "appearance_seed": self.appearance_seed,
+                                                   "seed": self._randomizer.seed_of(self.rerandomize[0], seed)}
 
     def randomization(self) -> dict[str, Any]:
         """The values this episode's randomisation drew (empty when ``randomize`` is off)."""

@@ -19,6 +19,11 @@ Groups (ranges are module constants below):
 - ``physics``: mass (and inertia) and sliding friction of the task's free objects, and the size of
   the ones the task marks as resizable (the task's hook may add more, e.g. stage imprecision).
 - ``start``: the task's hook perturbs the robot's initial joint configuration.
+
+Re-randomising appearance (``datagen render --rerandomize``): the groups named in ``redraw``
+(appearance groups only) are drawn from :func:`appearance_seed` of ``(appearance seed, episode seed)``
+instead of the episode seed. Each group owns disjoint model fields (:data:`GROUP_FIELDS`), so a
+redrawn look never touches the physics and the replayed trajectory stays bit-identical.
 """
 
 from __future__ import annotations
@@ -32,6 +37,17 @@ import numpy as np
 from envs.errors import TaskConfigError
 
 GROUPS = ("light", "color", "texture", "camera", "physics", "start")
+#: Groups that change only what the cameras see; only these may be redrawn for a stored episode.
+APPEARANCE_GROUPS = ("light", "color", "texture", "camera")
+#: The model fields each group writes (``start`` writes the episode's qpos, not the model).
+#: Disjoint, so restoring or redrawing one group leaves the others' values alone.
+GROUP_FIELDS: dict[str, tuple[str, ...]] = {
+    "light": ("light_pos", "light_dir", "light_diffuse"),  # and the headlight (not an array of the model)
+    "color": ("mat_rgba", "geom_rgba"),
+    "texture": ("tex_data",),
+    "camera": ("cam_pos", "cam_quat", "cam_fovy"),
+    "physics": ("body_pos", "body_mass", "body_inertia", "geom_friction", "geom_size", "geom_rbound", "geom_aabb"),
+}
 RANDOMIZE_SEED_TAG = 0xD0AA  # separates these draws from the env's and the noise's streams
 
 LIGHT_POS_M = 0.15  # uniform +- per axis
@@ -63,9 +79,24 @@ def parse_randomize(value: str | Iterable[str] | None) -> tuple[str, ...]:
     return tuple(g for g in GROUPS if g in names)
 
 
+def parse_redraw(value: str | Iterable[str] | None) -> tuple[str, ...]:
+    """Groups to redraw for a stored episode: appearance groups only (physics and start would change the trajectory)."""
+    groups = parse_randomize(value)
+    trajectory = [g for g in groups if g not in APPEARANCE_GROUPS]
+    if trajectory:
+        raise TaskConfigError(f"cannot re-randomise {trajectory}: they change the recorded trajectory; "
+                              f"choose from {list(APPEARANCE_GROUPS)}")
+    return groups
+
+
 def group_rng(seed: int, group: str) -> np.random.Generator:
     """The generator of one group for one episode seed."""
     return np.random.default_rng([int(seed), RANDOMIZE_SEED_TAG, GROUPS.index(group)])
+
+
+def appearance_seed(redraw_seed: int, episode_seed: int) -> int:
+    """The seed redrawn groups use for one episode: a new look per (redraw seed, episode), reproducible."""
+    return int(np.random.SeedSequence([int(redraw_seed), int(episode_seed), RANDOMIZE_SEED_TAG]).generate_state(1)[0])
 
 
 @dataclass(frozen=True)
@@ -81,16 +112,20 @@ def _rounded(values: np.ndarray) -> list[float]:
 
 
 class Randomizer:
-    """Applies the chosen groups to one model; keeps its nominal values to restore before each draw."""
+    """Applies the chosen groups to one model; keeps its nominal values to restore before each draw.
 
-    def __init__(self, model: mujoco.MjModel, groups: Sequence[str], physics: PhysicsScope) -> None:
+    ``redraw`` groups (appearance only) are drawn from ``appearance_seed(redraw_seed, seed)``."""
+
+    def __init__(self, model: mujoco.MjModel, groups: Sequence[str], physics: PhysicsScope,
+                 redraw: Sequence[str] = (), redraw_seed: int = 0) -> None:
         self.model = model
-        self.groups = tuple(groups)
+        self.redraw = parse_redraw(redraw)
+        self.groups = tuple(g for g in GROUPS if g in groups or g in self.redraw)
+        self.redraw_seed = int(redraw_seed)
         self.physics = physics
         m = model
-        self._nominal = {name: getattr(m, name).copy() for name in (
-            "light_pos", "light_dir", "light_diffuse", "mat_rgba", "geom_rgba", "cam_pos", "cam_quat", "cam_fovy",
-            "body_pos", "body_mass", "body_inertia", "geom_friction", "geom_size", "geom_rbound", "geom_aabb", "tex_data")}
+        self._nominal = {group: {name: getattr(m, name).copy() for name in fields}
+                         for group, fields in GROUP_FIELDS.items()}
         self._headlight = (m.vis.headlight.ambient.copy(), m.vis.headlight.diffuse.copy())
         self._textures = [t for t in range(m.ntex) if m.tex_type[t] == mujoco.mjtTexture.mjTEXTURE_2D]
         self._color_geoms = [g for g in range(m.ngeom)
@@ -99,11 +134,18 @@ class Randomizer:
         self._resizable = [m.geom(g).id for g in physics.resizable_geoms]
         self.changed_textures: list[int] = []
 
-    def restore(self) -> None:
-        """Put every randomised field back to its compiled value."""
-        for name, value in self._nominal.items():
-            getattr(self.model, name)[:] = value
-        self.model.vis.headlight.ambient[:], self.model.vis.headlight.diffuse[:] = self._headlight
+    def restore(self, groups: Iterable[str] = GROUPS) -> None:
+        """Put the fields of ``groups`` (default all) back to their compiled values."""
+        groups = tuple(groups)
+        for group in groups:
+            for name, value in self._nominal.get(group, {}).items():
+                getattr(self.model, name)[:] = value
+        if "light" in groups:
+            self.model.vis.headlight.ambient[:], self.model.vis.headlight.diffuse[:] = self._headlight
+
+    def seed_of(self, group: str, seed: int) -> int:
+        """The seed ``group`` draws from in the episode of ``seed``."""
+        return appearance_seed(self.redraw_seed, seed) if group in self.redraw else int(seed)
 
     def apply(self, seed: int) -> dict[str, Any]:
         """Restore, then draw and apply every chosen model-level group; returns the values drawn."""
@@ -113,7 +155,7 @@ class Randomizer:
         for group in self.groups:
             draw = getattr(self, f"_{group}", None)
             if draw is not None:
-                values[group] = draw(group_rng(seed, group))
+                values[group] = draw(group_rng(self.seed_of(group, seed), group))
         return values
 
     # ------------------------------------------------------------ groups

@@ -82,3 +82,62 @@ def test_peg_stage_tool_error_lands_on_the_rim_and_the_expert_recovers():
     rim = [any(s.contact and s.depth < 0.0005 for s in e.task_states) for e in episodes]
     assert all(e.success for e in episodes)
     assert sum(rim) >= 2  # ~half of the episodes in a 50-seed run
+
+
+def test_redrawn_appearance_is_a_new_look_on_the_same_physics():
+    recorded = make("datagen/Lite6Grasp-v0", randomize="physics,start,light")
+    redrawn = make("datagen/Lite6Grasp-v0", randomize="physics,start,light", rerandomize="light,color,texture,camera",
+                   appearance_seed=4)
+    a, _ = recorded.reset(seed=2)
+    b, _ = redrawn.reset(seed=2)
+    assert np.array_equal(recorded.unwrapped.get_physics_state(), redrawn.unwrapped.get_physics_state())
+    drawn = redrawn.unwrapped.randomization()
+    assert drawn["physics"] == recorded.unwrapped.randomization()["physics"]  # recorded physics, new look
+    assert drawn["light"] != recorded.unwrapped.randomization()["light"]
+    assert drawn["rerandomized"]["groups"] == ["light", "color", "texture", "camera"]
+    for cam in a["pixels"]:
+        assert not np.array_equal(a["pixels"][cam], b["pixels"][cam])
+    for _ in range(5):  # stepping under the new look: bit-identical physics
+        action = recorded.action_space.sample()
+        recorded.step(action)
+        redrawn.step(action)
+    assert np.array_equal(recorded.unwrapped.get_physics_state(), redrawn.unwrapped.get_physics_state())
+    with pytest.raises(TaskConfigError, match="change the recorded trajectory"):
+        make("datagen/Lite6Grasp-v0", rerandomize="light,physics")
+
+
+def test_render_reproduces_or_rerandomizes_the_recorded_look(cli, tmp_path):
+    from datagen.store.format import EpisodeStore
+
+    store, same, new = tmp_path / "peg.zarr", tmp_path / "same.zarr", tmp_path / "new.zarr"
+    cli("run", "--task", "peg_stage", "--n", "2", "--out", str(store), "--image-size", "48x64",
+        "--randomize", "physics,light", check=True)
+    cli("render", str(store), "--out", str(same), "--cameras", "front", check=True)
+    cli("render", str(store), "--out", str(new), "--cameras", "front", "--rerandomize", "light,color,texture,camera",
+        "--appearance-seed", "3", check=True)
+    src, plain, redrawn = (EpisodeStore.open(p) for p in (store, same, new))
+    frames = "observation.images.front"
+    assert np.array_equal(src.array(frames)[:], plain.array(frames)[:])  # without the option: the recorded look
+    assert not np.array_equal(src.array(frames)[:], redrawn.array(frames)[:])
+    assert np.array_equal(src.array("physics_state")[:], redrawn.array("physics_state")[:])
+    assert redrawn.attrs["env_kwargs"]["appearance_seed"] == 3
+    # Replaying the actions under the new look gives the stored states, and the new frames, exactly.
+    assert "verified 2/2" in cli("verify", str(new), "--images", check=True).stdout
+    assert '"appearance_seed": 3' in viewer_episode_text(cli, new, tmp_path / "new.rrd")  # view shows the new look
+    refused = cli("render", str(store), "--out", str(tmp_path / "x.zarr"), "--cameras", "front",
+                  "--rerandomize", "light,physics")
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
+    assert "physics" in refused.stderr and not (tmp_path / "x.zarr").exists()
+
+
+def viewer_episode_text(cli, store, rrd) -> str:
+    """The episode panel's markdown that ``datagen view --save`` logs for the first episode."""
+    from rerun.chunk import RrdReader
+
+    cli("view", str(store), "--save", str(rrd), check=True)
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path == "/episode":
+            batch = chunk.to_record_batch()
+            text = [n for n in batch.schema.names if n.endswith(":text")][0]
+            return str(batch.column(text).to_pylist()[0])
+    raise AssertionError("no /episode document in the recording")

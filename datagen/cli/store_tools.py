@@ -111,15 +111,26 @@ def render(
     image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH (default the source's)."),
     depth: bool = typer.Option(False, "--depth", help="Also render depth (metres)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output store."),
+    rerandomize: Optional[str] = typer.Option(None, "--rerandomize", help="Redraw these appearance groups "
+                                              "(light,color,texture,camera) instead of reproducing the recorded "
+                                              "look; physics and start are refused (they change the trajectory)."),
+    appearance_seed: Optional[int] = typer.Option(None, "--appearance-seed", help="Seed of the redrawn "
+                                                  "appearance (with --rerandomize; default 0)."),
 ) -> None:
     """Re-render camera streams from the stored physics states (no re-simulation)."""
+    from envs.randomization import parse_redraw
+
     from datagen.tools.render import render_store
 
     chosen = parse_cameras(cameras, ())
     if not chosen:
         raise ConfigError("--cameras must name at least one camera")
+    groups = parse_redraw(rerandomize)
+    if appearance_seed is not None and not groups:
+        raise ConfigError("--appearance-seed needs --rerandomize (the groups to redraw)")
     store = render_store(path, out, chosen, parse_image_size(image_size), depth=depth, overwrite=overwrite,
-                         on_episode=lambda k: err_console.print(f"episode {k} rendered"))
+                         on_episode=lambda k: err_console.print(f"episode {k} rendered"),
+                         rerandomize=groups, appearance_seed=appearance_seed or 0)
     out_console.print(f"wrote {out}: {store.n_episodes} episodes, cameras {', '.join(chosen)}")
 
 

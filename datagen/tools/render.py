@@ -1,4 +1,9 @@
-"""``datagen render``: new camera streams from stored physics states, without re-simulating."""
+"""``datagen render``: new camera streams from stored physics states, without re-simulating.
+
+By default the frames show each episode's recorded appearance. ``rerandomize`` redraws appearance
+groups (light, color, texture, camera) from ``(appearance_seed, episode seed)``: the same
+trajectory under a new look (augmentation). The output store records both as env kwargs, so
+``datagen verify --images`` on it replays the actions and re-renders the new frames exactly."""
 
 from __future__ import annotations
 
@@ -6,6 +11,8 @@ from pathlib import Path
 from typing import Callable
 
 from datagen.errors import ConfigError
+from envs.randomization import parse_redraw
+
 from datagen.pipeline.config import env_from_store
 from datagen.pipeline.rollout import FrameRecorder
 from datagen.store.format import EpisodeStore, depth_key, image_key, is_frame_key
@@ -19,20 +26,21 @@ def render_store(
     depth: bool = False,
     overwrite: bool = False,
     on_episode: Callable[[int], None] | None = None,
+    rerandomize: tuple[str, ...] = (),
+    appearance_seed: int = 0,
 ) -> EpisodeStore:
     """Copy ``source`` to ``out`` with its images replaced by renders of ``cameras``.
 
     Each frame comes from ``set_physics_state`` on the stored state (forward kinematics only),
-    so the trajectories, actions and rewards are exactly those of the source."""
+    so the trajectories, actions and rewards are exactly those of the source; ``rerandomize``
+    (appearance groups only) gives them a new look drawn from ``appearance_seed``."""
     src = EpisodeStore.open(source)
     if Path(out).resolve() == Path(source).resolve():
         raise ConfigError("--out must differ from the source store (the source is never modified)")
     attrs = src.attrs
-    env = env_from_store(attrs, cameras, image_size)
+    env_kwargs = render_env_kwargs(attrs["env_kwargs"], image_size, rerandomize, appearance_seed)
+    env = env_from_store({**attrs, "env_kwargs": env_kwargs}, cameras)
     base = env.unwrapped
-    env_kwargs = dict(attrs["env_kwargs"])
-    if image_size is not None:
-        env_kwargs["image_size"] = list(image_size)
     new_attrs = {k: v for k, v in attrs.items() if k != "schema"}
     new_attrs.update(cameras=list(cameras), depth=depth, env_kwargs=env_kwargs, image_size=list(base.image_size),
                      rendered_from=str(source))
@@ -55,3 +63,18 @@ def render_store(
     finally:
         env.close()
     return dst
+
+
+def render_env_kwargs(recorded: dict, image_size: tuple[int, int] | None, rerandomize: tuple[str, ...],
+                      appearance_seed: int) -> dict:
+    """The recorded env kwargs with a new image size and, when asked, redrawn appearance groups.
+
+    A new ``rerandomize`` replaces one the source itself was rendered with; physics and start
+    are refused (``TaskConfigError``) because they would change the trajectory being replayed."""
+    env_kwargs = dict(recorded)
+    if image_size is not None:
+        env_kwargs["image_size"] = list(image_size)
+    groups = parse_redraw(rerandomize)
+    if groups:
+        env_kwargs.update(rerandomize=list(groups), appearance_seed=int(appearance_seed))
+    return env_kwargs
