@@ -5,14 +5,18 @@
   them (the wrist cameras live in the arm file). Props come from insertion.xml / transfer_cube.xml.
   Physics: timestep 2 ms (10 substeps per 50 Hz action); elliptic cone + impratio 10 keep pinched
   objects from creeping (grasp-stability.md §4-5); implicitfast integrates the servo damping stably.
-  Rendering: offsamples 0 and a 1024 shadow map (~38 ms per 480x640 frame on CPU instead of ~95 ms
+  Rendering: offsamples 0 and a 1536 shadow map (~38 ms per 480x640 frame on CPU instead of ~95 ms
   with MuJoCo's defaults) - shadows kept because they help depth perception from the top camera.
 -->
 <mujoco model="aloha">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
-    <quality offsamples="0" shadowsize="1024"/>
+    <!-- 1536 shadow map over 0.4 of the key light's 30 deg cone (a 0.68 m square on the table, the
+         workspace): 0.44 mm texels. At 1024 over 0.6 of 24 deg (0.8 mm) the gripper's shadow stair-stepped
+         in 5 px steps in the wrist views; 2048 is smoother still but costs 1.45x per frame, 1536 1.2x. -->
+    <quality offsamples="0" shadowsize="1536"/>
+    <map shadowscale="0.4"/>
     <global offwidth="640" offheight="480" azimuth="90" elevation="-30"/>
     <headlight ambient="0.32 0.32 0.32" diffuse="0.35 0.35 0.35" specular="0 0 0"/>
   </visual>
@@ -30,10 +34,11 @@
   </asset>
 
   <worldbody>
-    <!-- key light over the table, the one shadow caster: a 24 deg spot that just covers the table, so
-         the 1024 shadow map's texels are ~1.4 mm there (the 45 deg default: 3 mm, stair-stepped shadow
-         edges); the peaked cone (exponent 8) fades toward the table's corners. Fill from the front. -->
-    <light name="top" pos="0 0.6 1.6" dir="0 0 -1" diffuse="0.6 0.6 0.6" cutoff="24" exponent="8" castshadow="true"/>
+    <!-- key light over the table, the one shadow caster. MuJoCo lights per vertex with a hard cone
+         cut-off, so the cone's edge must already be dark: exponent 30 leaves cos(30 deg)^30 = 1.3 % there
+         (the old 24 deg / exponent 8 cone ended at 49 %: a bright, jagged disc on the floor in the top view);
+         half intensity at 12 deg, so the table's corners are dimmer than its centre. Fill from the front. -->
+    <light name="top" pos="0 0.6 1.6" dir="0 0 -1" diffuse="0.6 0.6 0.6" cutoff="30" exponent="30" castshadow="true"/>
     <light name="fill" pos="0 -0.6 1.0" dir="0 0.6 -0.8" diffuse="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="2 2 0.05" pos="0 0.6 -0.75" material="floor" contype="0" conaffinity="0"/>
 

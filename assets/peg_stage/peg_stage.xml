@@ -10,6 +10,9 @@
   <option timestep="0.002" integrator="implicitfast" cone="elliptic"/>
   <visual>
     <quality offsamples="0" shadowsize="1024"/>
+    <!-- znear 0.003 x extent = 1.3 mm: the shadow map's depth precision follows the near plane, and at
+         the default 0.01 the floor beside the plate and the plate's sides showed dotted shadow acne -->
+    <map znear="0.003"/>
     <global offwidth="640" offheight="480"/>
     <headlight ambient="0.28 0.28 0.28" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
   </visual>
@@ -48,9 +51,10 @@
 
   <worldbody>
     <!-- key light: a 16 deg spot on the stage (radius ~0.2 m), so the 1024 shadow map's texels are
-         ~0.4 mm on the plate (the 45 deg default stair-stepped the peg's shadow in the tool view);
-         exponent 6 fades it before the edge of the cone. -->
-    <light name="key" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.65 0.65 0.65" cutoff="16" exponent="6" castshadow="true"/>
+         ~0.4 mm on the plate (the 45 deg default stair-stepped the peg's shadow in the tool view).
+         MuJoCo lights per vertex with a hard cut-off at the cone: exponent 60 leaves cos(16 deg)^60 = 9 %
+         there (exponent 6 left 79 %: a bright disc with a jagged rim on the floor). -->
+    <light name="key" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.65 0.65 0.65" cutoff="16" exponent="60" castshadow="true"/>
     <light name="fill" pos="-0.3 0.2 0.5" dir="0.5 -0.3 -0.8" diffuse="0.25 0.25 0.25" castshadow="false"/>
     <geom name="floor" type="plane" size="0.5 0.5 0.01" pos="0 0 -0.025" material="floor" contype="0" conaffinity="0"/>
 
