@@ -107,22 +107,26 @@ def _segments_cross_rect(a: np.ndarray, b: np.ndarray, rect: np.ndarray) -> np.n
     return t0 <= t1
 
 
-def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from point p (2,) to each segment a_i-b_i."""
+#: Corners of both rectangles of the T (8, 2), body frame px.
+_CORNERS_PX = np.array([[r[0], r[1]] for r in RECTS] + [[r[2], r[1]] for r in RECTS]
+                       + [[r[2], r[3]] for r in RECTS] + [[r[0], r[3]] for r in RECTS])
+
+
+def _corner_segment_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from every corner of the T to each segment a_i-b_i: (8, N)."""
     d = b - a
     length2 = np.maximum((d * d).sum(axis=1), 1e-12)
-    t = np.clip(((p[None] - a) * d).sum(axis=1) / length2, 0.0, 1.0)
-    return np.linalg.norm(a + t[:, None] * d - p[None], axis=1)
+    offset = _CORNERS_PX[:, None] - a[None]  # (8, N, 2)
+    t = np.clip((offset * d[None]).sum(axis=2) / length2, 0.0, 1.0)
+    return np.linalg.norm(a[None] + t[:, :, None] * d[None] - _CORNERS_PX[:, None], axis=2)
 
 
 def segment_t_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Clearance (px) between body-frame segments a_i-b_i (N, 2) and the T."""
     a, b = np.atleast_2d(a).astype(np.float64), np.atleast_2d(b).astype(np.float64)
     a, b = np.broadcast_arrays(a, b)
-    best = np.minimum(point_t_distance(a), point_t_distance(b))
-    for rect in RECTS:
-        corners = np.array([[rect[0], rect[1]], [rect[2], rect[1]], [rect[2], rect[3]], [rect[0], rect[3]]])
-        for corner in corners:
-            best = np.minimum(best, _point_segment_distance(corner, a, b))
-        best = np.where(_segments_cross_rect(a, b, rect), 0.0, best)
-    return best
+    # One broadcast over all 8 corners (not a loop per corner): the expert calls this hundreds of
+    # times per step. Element by element it is the same arithmetic, so the same bits.
+    best = np.minimum(np.minimum(point_t_distance(a), point_t_distance(b)), _corner_segment_distance(a, b).min(axis=0))
+    crosses = _segments_cross_rect(a, b, RECTS[0]) | _segments_cross_rect(a, b, RECTS[1])
+    return np.where(crosses, 0.0, best)

@@ -91,39 +91,66 @@ def inflated_vertices() -> np.ndarray:
     return np.array(nodes)
 
 
-def shortest_path(start: np.ndarray, goal: np.ndarray, nodes: np.ndarray, node_ok: np.ndarray,
-                  edge_ok: np.ndarray) -> tuple[float, list[np.ndarray]]:
-    """Dijkstra from start to goal over the visibility graph; (length, waypoints after start)."""
-    clearance = AGENT_RADIUS_PX + CLEARANCE_PX
-    points = np.vstack([start, goal, nodes])
-    n = len(points)
-    length = np.linalg.norm(points[:, None] - points[None], axis=2)
-    legal = np.zeros((n, n), dtype=bool)
-    legal[2:, 2:] = edge_ok & node_ok[:, None] & node_ok[None]
-    ends = np.vstack([start, goal])
-    for row, end in enumerate(ends):
-        ok = segment_t_distance(np.repeat(end[None], n, axis=0), points) >= clearance
-        ok[2:] &= node_ok
-        legal[row] |= ok
-        legal[:, row] |= ok
-    np.fill_diagonal(legal, False)
-    cost = np.where(legal, length, np.inf)
+class PathTree:
+    """Shortest paths (Dijkstra) from one start over the visibility graph, body frame.
+
+    Every candidate's path starts where the pusher is, so one tree per step serves them all; a goal
+    is then joined to the tree in one vectorised look-up (the last hop of its shortest path). The
+    nodes are settled in the order a Dijkstra that included the goal would settle them, and ties go
+    to the earliest settled node as there, so the chosen paths are the same."""
+
+    def __init__(self, start: np.ndarray, nodes: np.ndarray, node_ok: np.ndarray, edge_ok: np.ndarray,
+                 lead: list[np.ndarray] | None = None, lead_length: float = 0.0) -> None:
+        clearance = AGENT_RADIUS_PX + CLEARANCE_PX
+        #: Waypoints that lead to ``start`` first (a back-off from the T) and their length.
+        self.lead, self.lead_length = lead or [], lead_length
+        self.points = np.vstack([start, nodes])  # 0: start, 1..: nodes
+        n = len(self.points)
+        self.start_ok = segment_t_distance(np.repeat(self.points[:1], n, axis=0), self.points) >= clearance
+        self.start_ok[1:] &= node_ok
+        self.node_ok = node_ok
+        legal = np.zeros((n, n), dtype=bool)
+        legal[1:, 1:] = edge_ok & node_ok[:, None] & node_ok[None]
+        legal[0] |= self.start_ok
+        legal[:, 0] |= self.start_ok
+        np.fill_diagonal(legal, False)
+        length = np.linalg.norm(self.points[:, None] - self.points[None], axis=2)
+        self.dist, self.prev, self.order = _dijkstra(np.where(legal, length, np.inf))
+
+    def path_to(self, goal: np.ndarray, goal_ok: np.ndarray) -> tuple[float, list[np.ndarray]]:
+        """(length, waypoints after the start) to ``goal``; ``goal_ok``: which nodes it sees (clear)."""
+        clearance = AGENT_RADIUS_PX + CLEARANCE_PX
+        start = self.points[0]
+        # The start-goal link is legal when either end's clearance test passes (as a graph holding both).
+        direct = bool(segment_t_distance(start, goal)[0] >= clearance or segment_t_distance(goal, start)[0] >= clearance)
+        links = np.concatenate([[direct], goal_ok & self.node_ok])[self.order]
+        hop = np.where(links, np.linalg.norm(self.points[self.order] - goal, axis=1), np.inf)
+        total = self.dist[self.order] + hop
+        best = int(np.argmin(total))  # first minimum in settle order: Dijkstra's strict relaxation
+        if not np.isfinite(total[best]):
+            return np.inf, []
+        path, u = [goal.copy()], int(self.order[best])
+        while u != 0:
+            path.append(self.points[u])
+            u = int(self.prev[u])
+        return float(total[best]), path[::-1]
+
+
+def _dijkstra(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distances and predecessors from node 0 over a cost matrix (inf: no edge), and the settle order."""
+    n = len(cost)
     dist, prev, done = np.full(n, np.inf), np.full(n, -1), np.zeros(n, dtype=bool)
     dist[0] = 0.0
+    order = []
     for _ in range(n):
         u = int(np.argmin(np.where(done, np.inf, dist)))
-        if not np.isfinite(dist[u]) or u == 1:
+        if not np.isfinite(dist[u]):
             break
         done[u] = True
+        order.append(u)
         better = dist[u] + cost[u] < dist
         dist[better], prev[better] = dist[u] + cost[u][better], u
-    if not np.isfinite(dist[1]):
-        return np.inf, []
-    path, u = [], 1
-    while u != 0:
-        path.append(points[u])
-        u = prev[u]
-    return float(dist[1]), path[::-1]
+    return dist, prev, np.array(order, dtype=np.int64)
 
 
 def wrap(angle: float) -> float:
@@ -143,6 +170,11 @@ class PushTExpert:
         clearance = AGENT_RADIUS_PX + CLEARANCE_PX
         a, b = np.repeat(self._nodes, len(self._nodes), 0), np.tile(self._nodes, (len(self._nodes), 1))
         self._edge_ok = (segment_t_distance(a, b) >= clearance).reshape(len(self._nodes), -1)
+        # Staging points and their links to the graph's nodes are fixed in the body frame.
+        self._staging = self._points + self._normals * (AGENT_RADIUS_PX + STAGING_PX)
+        n_nodes = len(self._nodes)
+        self._staging_ok = (segment_t_distance(np.repeat(self._staging, n_nodes, 0), np.tile(self._nodes, (len(self._staging), 1)))
+                            >= clearance).reshape(len(self._staging), n_nodes)
         self._env: Any = None
         self._rng = np.random.default_rng(0)
         self._reset_plan()
@@ -185,24 +217,30 @@ class PushTExpert:
                 "contact": contact, "staging": staging}
 
     # ------------------------------------------------------------ planning
-    def _plan(self, state: PushTState, candidate: int) -> tuple[float, list[np.ndarray]]:
-        """Collision-free path (body frame) from the pusher to a candidate's staging point."""
+    def _plan(self, tree: PathTree | None, candidate: int) -> tuple[float, list[np.ndarray]]:
+        """Collision-free path (body frame) from the pusher to a candidate's staging point, on
+        the state's :meth:`_path_tree`."""
+        if tree is None:
+            return np.inf, []
+        length, path = tree.path_to(self._staging[candidate], self._staging_ok[candidate])
+        return length + tree.lead_length, tree.lead + path
+
+    def _path_tree(self, state: PushTState) -> PathTree | None:
+        """Paths from the pusher, after backing off the T first if it touches it (None: no way off)."""
         pose = state.block_pose
         start = world_to_body(pose, state.agent_pos)
-        goal = self._points[candidate] + self._normals[candidate] * (AGENT_RADIUS_PX + STAGING_PX)
-        escape: list[np.ndarray] = []
-        escape_length = 0.0
+        lead: list[np.ndarray] = []
+        lead_length = 0.0
         if point_t_distance(start[None])[0] < AGENT_RADIUS_PX + CLEARANCE_PX:  # in contact: back off first
             point = self._escape_point(start)
             if point is None:
-                return np.inf, []
-            escape, escape_length = [point], float(np.linalg.norm(point - start))
+                return None
+            lead, lead_length = [point], float(np.linalg.norm(point - start))
             start = point
         lo, hi = WORKSPACE_MARGIN_PX, WORKSPACE_PX - WORKSPACE_MARGIN_PX
         node_world = body_to_world(pose, self._nodes)
         node_ok = np.all((node_world >= lo) & (node_world <= hi), axis=1)
-        length, path = shortest_path(start, goal, self._nodes, node_ok, self._edge_ok)
-        return length + escape_length, escape + path
+        return PathTree(start, self._nodes, node_ok, self._edge_ok, lead, lead_length)
 
     @staticmethod
     def _escape_point(start: np.ndarray) -> np.ndarray | None:
@@ -223,10 +261,11 @@ class PushTExpert:
         useful = (gain > MIN_GAIN) & (stroke > MIN_STROKE_PX)
         useful[self._banned] = False
         best, best_score, best_path = -1, 0.0, []
+        tree = self._path_tree(state) if useful.any() else None  # one tree serves every candidate
         for i in np.argsort(-np.where(useful, rough, -np.inf))[:TOP_K]:
             if not useful[i]:
                 break
-            length, path = self._plan(state, int(i))
+            length, path = self._plan(tree, int(i))
             score = gain[i] / (length + stroke[i] + STROKE_COST_PX) * self._factor[i]
             if score > best_score:
                 best, best_score, best_path = int(i), float(score), path
@@ -277,7 +316,7 @@ class PushTExpert:
             return self._clip(staging)
         self._steps_since_plan += 1
         if self._steps_since_plan >= REPLAN_EVERY:
-            length, self._path = self._plan(state, self._candidate)
+            length, self._path = self._plan(self._path_tree(state), self._candidate)
             self._steps_since_plan = 0
             if not np.isfinite(length):  # the T moved into the way: choose again
                 self._mode = "select"
