@@ -91,12 +91,13 @@ def point_t_distance(points: np.ndarray) -> np.ndarray:
     return np.linalg.norm(gap, axis=2).min(axis=1)
 
 
-def _segments_cross_rect(a: np.ndarray, b: np.ndarray, rect: np.ndarray) -> np.ndarray:
-    """Whether each segment a_i-b_i meets the axis-aligned rectangle (Liang-Barsky)."""
+def _segments_cross_rects(a: np.ndarray, b: np.ndarray, rects: np.ndarray) -> np.ndarray:
+    """Whether each segment a_i-b_i meets each axis-aligned rectangle (Liang-Barsky): (rects, N)."""
     d = b - a
-    t0, t1 = np.zeros(len(a)), np.ones(len(a))
+    t0, t1 = np.zeros((len(rects), len(a))), np.ones((len(rects), len(a)))
     for axis in (0, 1):
-        lo, hi, p, s = rect[axis], rect[axis + 2], d[:, axis], a[:, axis]
+        lo, hi = rects[:, axis, None], rects[:, axis + 2, None]
+        p, s = d[None, :, axis], a[None, :, axis]
         parallel = np.abs(p) < 1e-12
         with np.errstate(divide="ignore", invalid="ignore"):
             ta, tb = (lo - s) / p, (hi - s) / p
@@ -125,8 +126,8 @@ def segment_t_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Clearance (px) between body-frame segments a_i-b_i (N, 2) and the T."""
     a, b = np.atleast_2d(a).astype(np.float64), np.atleast_2d(b).astype(np.float64)
     a, b = np.broadcast_arrays(a, b)
-    # One broadcast over all 8 corners (not a loop per corner): the expert calls this hundreds of
+    # One broadcast over all corners and both rectangles (not a loop over them): the expert calls this hundreds of
     # times per step. Element by element it is the same arithmetic, so the same bits.
     best = np.minimum(np.minimum(point_t_distance(a), point_t_distance(b)), _corner_segment_distance(a, b).min(axis=0))
-    crosses = _segments_cross_rect(a, b, RECTS[0]) | _segments_cross_rect(a, b, RECTS[1])
+    crosses = _segments_cross_rects(a, b, RECTS).any(axis=0)
     return np.where(crosses, 0.0, best)

@@ -117,23 +117,28 @@ class PathTree:
         length = np.linalg.norm(self.points[:, None] - self.points[None], axis=2)
         self.dist, self.prev, self.order = _dijkstra(np.where(legal, length, np.inf))
 
-    def path_to(self, goal: np.ndarray, goal_ok: np.ndarray) -> tuple[float, list[np.ndarray]]:
-        """(length, waypoints after the start) to ``goal``; ``goal_ok``: which nodes it sees (clear)."""
+    def paths_to(self, goals: np.ndarray, goals_ok: np.ndarray) -> list[tuple[float, list[np.ndarray]]]:
+        """(length, waypoints after the start) to each of ``goals`` (K, 2); ``goals_ok`` (K, nodes):
+        which nodes each goal sees with clearance. Unreachable goals get (inf, [])."""
         clearance = AGENT_RADIUS_PX + CLEARANCE_PX
-        start = self.points[0]
+        starts = np.repeat(self.points[:1], len(goals), axis=0)
         # The start-goal link is legal when either end's clearance test passes (as a graph holding both).
-        direct = bool(segment_t_distance(start, goal)[0] >= clearance or segment_t_distance(goal, start)[0] >= clearance)
-        links = np.concatenate([[direct], goal_ok & self.node_ok])[self.order]
-        hop = np.where(links, np.linalg.norm(self.points[self.order] - goal, axis=1), np.inf)
-        total = self.dist[self.order] + hop
-        best = int(np.argmin(total))  # first minimum in settle order: Dijkstra's strict relaxation
-        if not np.isfinite(total[best]):
+        direct = (segment_t_distance(starts, goals) >= clearance) | (segment_t_distance(goals, starts) >= clearance)
+        links = np.column_stack([direct, goals_ok & self.node_ok])[:, self.order]
+        hop = np.linalg.norm(self.points[self.order][None] - goals[:, None], axis=2)
+        total = self.dist[self.order][None] + np.where(links, hop, np.inf)
+        best = np.argmin(total, axis=1)  # first minimum in settle order: Dijkstra's strict relaxation
+        return [self._path(goal, int(self.order[k]), float(t[k])) for goal, k, t in zip(goals, best, total)]
+
+    def _path(self, goal: np.ndarray, last: int, length: float) -> tuple[float, list[np.ndarray]]:
+        """The waypoints to ``goal`` through tree point ``last``."""
+        if not np.isfinite(length):
             return np.inf, []
-        path, u = [goal.copy()], int(self.order[best])
+        path, u = [goal.copy()], last
         while u != 0:
             path.append(self.points[u])
             u = int(self.prev[u])
-        return float(total[best]), path[::-1]
+        return length, path[::-1]
 
 
 def _dijkstra(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -217,13 +222,13 @@ class PushTExpert:
                 "contact": contact, "staging": staging}
 
     # ------------------------------------------------------------ planning
-    def _plan(self, tree: PathTree | None, candidate: int) -> tuple[float, list[np.ndarray]]:
-        """Collision-free path (body frame) from the pusher to a candidate's staging point, on
-        the state's :meth:`_path_tree`."""
+    def _plan(self, tree: PathTree | None, candidates: np.ndarray) -> list[tuple[float, list[np.ndarray]]]:
+        """Collision-free paths (body frame) from the pusher to candidates' staging points, on the
+        state's :meth:`_path_tree`: (length, waypoints) per candidate."""
         if tree is None:
-            return np.inf, []
-        length, path = tree.path_to(self._staging[candidate], self._staging_ok[candidate])
-        return length + tree.lead_length, tree.lead + path
+            return [(np.inf, [])] * len(candidates)
+        paths = tree.paths_to(self._staging[candidates], self._staging_ok[candidates])
+        return [(length + tree.lead_length, tree.lead + path) for length, path in paths]
 
     def _path_tree(self, state: PushTState) -> PathTree | None:
         """Paths from the pusher, after backing off the T first if it touches it (None: no way off)."""
@@ -261,11 +266,10 @@ class PushTExpert:
         useful = (gain > MIN_GAIN) & (stroke > MIN_STROKE_PX)
         useful[self._banned] = False
         best, best_score, best_path = -1, 0.0, []
-        tree = self._path_tree(state) if useful.any() else None  # one tree serves every candidate
-        for i in np.argsort(-np.where(useful, rough, -np.inf))[:TOP_K]:
-            if not useful[i]:
-                break
-            length, path = self._plan(tree, int(i))
+        ranked = np.argsort(-np.where(useful, rough, -np.inf))[:TOP_K]
+        ranked = ranked[useful[ranked]]  # argsort puts every useful candidate first
+        plans = self._plan(self._path_tree(state), ranked) if len(ranked) else []
+        for i, (length, path) in zip(ranked, plans):
             score = gain[i] / (length + stroke[i] + STROKE_COST_PX) * self._factor[i]
             if score > best_score:
                 best, best_score, best_path = int(i), float(score), path
@@ -316,7 +320,7 @@ class PushTExpert:
             return self._clip(staging)
         self._steps_since_plan += 1
         if self._steps_since_plan >= REPLAN_EVERY:
-            length, self._path = self._plan(self._path_tree(state), self._candidate)
+            [(length, self._path)] = self._plan(self._path_tree(state), np.array([self._candidate]))
             self._steps_since_plan = 0
             if not np.isfinite(length):  # the T moved into the way: choose again
                 self._mode = "select"
