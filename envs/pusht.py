@@ -97,6 +97,7 @@ class PushTEnv(MujocoTaskEnv):
         self._goal_polygon = t_polygon(GOAL_POSE)
         self._reset_to_state: np.ndarray | None = None
         self._coverage = 0.0
+        self._coverage_pose, self._coverage_of_pose = b"", 0.0  # coverage() of the last pose asked
 
     def _make_action_space(self) -> spaces.Space:
         return spaces.Box(0.0, WORKSPACE_PX, shape=(2,), dtype=np.float32)
@@ -190,7 +191,13 @@ class PushTEnv(MujocoTaskEnv):
 
     def coverage(self) -> float:
         """Fraction of the goal T covered by the block now."""
-        return coverage(self.block_pose(), self._goal_polygon)
+        # Kept for the last pose: the expert's task_state() asks again for the pose step() just
+        # scored, and the polygon intersection is most of a step's cost outside physics.
+        pose = self.block_pose()
+        key = pose.tobytes()
+        if key != self._coverage_pose:
+            self._coverage_pose, self._coverage_of_pose = key, coverage(pose, self._goal_polygon)
+        return self._coverage_of_pose
 
     def _evaluate(self) -> tuple[float, bool]:
         self._coverage = self.coverage()

@@ -60,6 +60,7 @@ _ESCAPE_ANGLES = np.linspace(0, 2 * np.pi, 24, endpoint=False)
 ESCAPE_OFFSETS = np.array(
     [[r * np.cos(a), r * np.sin(a)] for r in np.arange(2.0, 61.0, 2.0) for a in _ESCAPE_ANGLES]
 )
+ESCAPE_BATCH = 48  # back-off moves whose segment is tested together
 
 
 # ----------------------------------------------------------------- candidates and graph (body frame)
@@ -122,8 +123,10 @@ class PathTree:
         which nodes each goal sees with clearance. Unreachable goals get (inf, [])."""
         clearance = AGENT_RADIUS_PX + CLEARANCE_PX
         starts = np.repeat(self.points[:1], len(goals), axis=0)
-        # The start-goal link is legal when either end's clearance test passes (as a graph holding both).
-        direct = (segment_t_distance(starts, goals) >= clearance) | (segment_t_distance(goals, starts) >= clearance)
+        # The start-goal link is legal when either end's clearance test passes (as a graph holding
+        # both); both directions in one call.
+        forward, backward = np.split(segment_t_distance(np.vstack([starts, goals]), np.vstack([goals, starts])) >= clearance, 2)
+        direct = forward | backward
         links = np.column_stack([direct, goals_ok & self.node_ok])[:, self.order]
         hop = np.linalg.norm(self.points[self.order][None] - goals[:, None], axis=2)
         total = self.dist[self.order][None] + np.where(links, hop, np.inf)
@@ -252,11 +255,15 @@ class PushTExpert:
         """Nearest point R + c2 clear of the T reachable without getting closer to it (body frame)."""
         clearance = point_t_distance(start[None])[0]
         points = start + ESCAPE_OFFSETS
-        ok = point_t_distance(points) >= AGENT_RADIUS_PX + INFLATE_PX
-        ok &= segment_t_distance(np.repeat(start[None], len(points), 0), points) >= clearance - 0.5
-        if not ok.any():
-            return None
-        return points[np.flatnonzero(ok)[0]]
+        clear = np.flatnonzero(point_t_distance(points) >= AGENT_RADIUS_PX + INFLATE_PX)
+        # The segment test is the costly one: run it nearest first, a batch at a time, and stop at
+        # the first batch with a legal move (usually the first).
+        for first in range(0, len(clear), ESCAPE_BATCH):
+            batch = points[clear[first:first + ESCAPE_BATCH]]
+            ok = segment_t_distance(np.repeat(start[None], len(batch), 0), batch) >= clearance - 0.5
+            if ok.any():
+                return batch[np.flatnonzero(ok)[0]]
+        return None
 
     def _select(self, state: PushTState, model: dict[str, np.ndarray]) -> tuple[int, float, list]:
         """Best candidate by gain / (path + stroke + C0) x noise factor: (index, score, body-frame path)."""
