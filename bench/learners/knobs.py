@@ -7,6 +7,7 @@ per row goes to ``data/knobs/results.jsonl``; ``table`` prints the rows as a mar
 
     python bench/learners/knobs.py run --rows l6_k10,l6_k50,l6_k100,l6_k200,l6_n002,l6_n005
     python bench/learners/knobs.py run --rows tc100
+    python bench/learners/knobs.py run --rows tc_full,tc_full_n002 --steps 15000
     python bench/learners/knobs.py run --rows l6_k100,l6_n002,l6_n005 --seed 1 --suffix _s1
     python bench/learners/knobs.py table
 
@@ -38,6 +39,11 @@ ROWS = {
     "l6_n005": dict(L6, store="data/l6_100_n0.05.zarr", n=100, gen=["--noise", "0.05"], episodes=0),
     "tc100": dict(TC, store="data/tc100.zarr", n=100, gen=[], episodes=0, eval_workers=2),
     "tc50": dict(TC, store="data/tc100.zarr", n=100, gen=[], episodes=50, eval_workers=2),
+    # recorded to the 400-step limit; with DART 0.02 the expert's yield is 7.6 % and the attempt cap stops at 78
+    "tc_full": dict(TC, store="data/tcA/tc100_full.zarr", n=100, gen=["--record-until", "max-steps", "--workers", "2"],
+                    episodes=0, eval_workers=2),
+    "tc_full_n002": dict(TC, store="data/tcA/tc100_full_n002.zarr", n=100,
+                         gen=["--record-until", "max-steps", "--noise", "0.02", "--workers", "2"], episodes=0, eval_workers=2),
 }
 
 

@@ -67,6 +67,9 @@ class Config:
     offset_weight: float = 1.0
     episodes: int = 0  # > 0: use only the store's first ``episodes`` episodes (split among themselves)
     steps: int = 0  # > 0: epochs = round(steps / batches per epoch), a fixed gradient-step budget
+    # append the frame's step index in its episode (the policy's own step counter at rollout) to every
+    # observation frame: tells apart states that differ only in how long the expert has waited there
+    time_feature: bool = False
 
 
 class Normaliser:
@@ -160,7 +163,11 @@ def load_windows(path: str | Path, cfg: Config, split: str) -> tuple[np.ndarray,
     obs, act = [], []
     for i in range(len(ds)):
         s = ds[i]
-        obs.append(np.concatenate([s[k] for k in cfg.obs_keys], axis=-1))
+        frames = [s[k] for k in cfg.obs_keys]
+        if cfg.time_feature:  # step index of each history frame (clipped at the start, as the frames are)
+            start, t, _ = ds._index[i]
+            frames.append(np.maximum(np.arange(-cfg.n_obs_steps + 1, 1) + t - start, 0)[:, None])
+        obs.append(np.concatenate(frames, axis=-1))
         act.append(s[cfg.label_key])
     if not obs:
         return np.zeros((0,)), np.zeros((0,)), ds
@@ -211,6 +218,8 @@ def train(data: str, out: str, cfg: Config, features: Features | None = None) ->
     stats = ds.stats()
     obs_lo = np.concatenate([stats[k]["min"] for k in cfg.obs_keys])
     obs_hi = np.concatenate([stats[k]["max"] for k in cfg.obs_keys])
+    if cfg.time_feature:
+        obs_lo, obs_hi = np.r_[obs_lo, 0.0], np.r_[obs_hi, obs[..., -1].max()]
     obs_n = Normaliser(obs_lo, obs_hi)
     if cfg.relative:
         rel = to_relative(obs, act, cfg.rel_dims).reshape(-1, act.shape[-1])
@@ -337,7 +346,10 @@ class ChunkPolicy:
         self.t = 0
 
     def _frame(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        return np.concatenate([np.asarray(obs[EVAL_KEYS[k]], np.float32).ravel() for k in self.cfg.obs_keys])
+        parts = [np.asarray(obs[EVAL_KEYS[k]], np.float32).ravel() for k in self.cfg.obs_keys]
+        if self.cfg.time_feature:
+            parts.append(np.array([self.t], np.float32))
+        return np.concatenate(parts)
 
     def _predict(self) -> np.ndarray:
         x = np.stack(list(self.history))
@@ -392,6 +404,7 @@ def cli(argv: list[str] | None, train_fn, doc: str, data: str, out: str, extra_f
     t.add_argument("--head", default=defaults.head, choices=["regress", "kmeans"])
     t.add_argument("--label-key", default=defaults.label_key, choices=["expert_action", "action"])
     t.add_argument("--relative", action="store_true", help="actions relative to the latest agent_pos")
+    t.add_argument("--time-feature", action="store_true", help="step index in the episode as an extra input")
     for flag in extra_flags:
         t.add_argument(f"--{flag.replace('_', '-')}", action="store_true")
     args = vars(ap.parse_args(argv))
