@@ -31,8 +31,9 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("assets", "envs", "experts", "datagen")
 #: Extras that exist for the reference learners in bench/ (torch), never imported by the packages.
 BENCH_EXTRAS = ("learn",)
-#: The dev extra's own tools: run by the developer, imported by no module of ours.
-DEV_TOOLS = {"pytest", "pytest-xdist"}
+#: The dev extra's own tools: run by the developer, imported by no module of ours (moto: the local
+#: S3 server the store-URL tests start).
+DEV_TOOLS = {"pytest", "pytest-xdist", "moto"}
 #: Modules that exist to serve one extra and may import it at their top (path pattern -> extra);
 #: they are imported only on demand, behind an error naming the extra.
 EXTRA_MODULES = {"datagen/viz/*.py": "viz", "envs/act_sim.py": "act", "datagen/tools/export/[!_]*.py": "export"}
@@ -172,7 +173,7 @@ def test_the_ik_solver_the_experts_name_comes_with_mink() -> None:
 #: Run in a fresh interpreter with every extra unimportable: the core imports, the extras' entry
 #: points raise one clear error naming their extra.
 WITHOUT_EXTRAS = r"""
-import importlib, sys
+import importlib, importlib.util, sys
 
 BLOCKED = set(sys.argv[1].split(","))
 
@@ -183,6 +184,10 @@ class Blocker:
         return None
 
 sys.meta_path.insert(0, Blocker())
+# Probing with importlib.util.find_spec (zarr does, for fsspec) answers None for a missing module.
+_find_spec = importlib.util.find_spec
+importlib.util.find_spec = lambda name, package=None: (
+    None if name.split(".")[0] in BLOCKED else _find_spec(name, package))
 for module in sys.argv[2].split(","):
     importlib.import_module(module)
 
@@ -200,6 +205,8 @@ def message(call):
 print(message(lambda: importlib.import_module("datagen.viz.viewer")))
 print(message(lambda: write_video("missing.zarr", 0, "top", "out.mp4")))
 print(message(lambda: export("missing.zarr", "out", "hdf5")))
+from datagen.store import EpisodeStore
+print(message(lambda: EpisodeStore.open("s3://bucket/store.zarr")))
 try:
     importlib.import_module("envs.act_sim")
 except ImportError as exc:
@@ -222,5 +229,6 @@ def test_the_core_imports_without_the_extras(declared, package_imports, tmp_path
         "datagen view needs rerun: pip install 'mujoco-datagen[viz]'",
         "datagen video needs imageio: pip install 'mujoco-datagen[video]'",
         "datagen export --format hdf5 needs h5py: pip install 'mujoco-datagen[export]'",
+        "an s3:// store URL needs s3fs: pip install 'mujoco-datagen[s3]'",
         "envs.act_sim needs dm-env: pip install 'mujoco-datagen[act]'",
     ]

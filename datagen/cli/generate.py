@@ -57,7 +57,8 @@ def _space_shape(space) -> str:
 def run(
     task: str = typer.Option(..., "--task", "-t", help="Task name (see `datagen list`)."),
     n: int = typer.Option(10, "--n", "-n", help="Verified episodes to store."),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output store (default data/<task>.zarr)."),
+    out: Optional[str] = typer.Option(None, "--out", "-o", help="Output store (default data/<task>.zarr), or a "
+                                      "store URL (s3://bucket/path.zarr, with the s3 extra)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Base seed: attempt k uses seed + k (default 0)."),
     workers: int = typer.Option(1, "--workers", "-w", help="Worker processes."),
     backend: str = typer.Option("local", "--backend", help="local or ray."),
@@ -82,13 +83,14 @@ def run(
     from datagen.pipeline.config import GenerationConfig
     from datagen.pipeline.factory import check_run_settings, generate, prepare_output
     from datagen.store.format import EpisodeStore
+    from datagen.store.remote import exists, location
     from envs.randomization import parse_randomize
     from envs.registry import get_task
 
     spec = get_task(task)
     check_run_settings(n, workers, backend, max_attempts)
-    out = out or Path("data") / f"{spec.name}.zarr"
-    stored = EpisodeStore.open(out).attrs if resume and out.exists() else {}
+    out = location(out) if out else Path("data") / f"{spec.name}.zarr"
+    stored = EpisodeStore.open(out).attrs if resume and exists(out) else {}
     stored_kwargs = stored.get("env_kwargs", {})
     env_kwargs = {
         "mode": mode or stored_kwargs.get("mode", "random"),
@@ -158,7 +160,7 @@ def _print_summary(summary, n: int) -> None:
 
 
 @app.command()
-def info(path: Path = typer.Argument(..., help="A datagen store.")) -> None:
+def info(path: str = typer.Argument(..., help="A datagen store (a path or a store URL).")) -> None:
     """Episodes, steps, keys with shapes and dtypes, yield and size on disk."""
     from datagen.store.format import EpisodeStore
 

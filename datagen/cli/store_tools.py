@@ -13,7 +13,7 @@ from datagen.errors import ConfigError
 
 @app.command()
 def verify(
-    path: Path = typer.Argument(..., help="A datagen store."),
+    path: str = typer.Argument(..., help="A datagen store (a path or a store URL)."),
     episode: Optional[list[int]] = typer.Option(None, "--episode", "-e", help="Only these episodes (repeatable)."),
     images: bool = typer.Option(False, "--images", help="Also re-render and compare the stored frames."),
 ) -> None:
@@ -34,7 +34,7 @@ def verify(
 
 
 @app.command()
-def repair(path: Path = typer.Argument(..., help="A datagen store.")) -> None:
+def repair(path: str = typer.Argument(..., help="A datagen store (a path or a store URL).")) -> None:
     """Trim rows and entries past the last committed episode and delete stray temporary files."""
     from datagen.store.format import EpisodeStore
 
@@ -56,7 +56,7 @@ def repair(path: Path = typer.Argument(..., help="A datagen store.")) -> None:
 @app.command()
 def merge(
     path: Path = typer.Argument(..., help="A sharded dataset (written by --backend ray)."),
-    out: Path = typer.Option(..., "--out", "-o", help="The single store to write."),
+    out: str = typer.Option(..., "--out", "-o", help="The single store to write (a path or a store URL)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
 ) -> None:
     """Copy a sharded dataset into one store, in attempt order (byte-identical to a local run)."""
@@ -70,7 +70,7 @@ def merge(
 
 @app.command()
 def view(
-    path: Path = typer.Argument(..., help="A datagen store."),
+    path: str = typer.Argument(..., help="A datagen store (a path or a store URL)."),
     episode: Optional[list[int]] = typer.Option(None, "--episode", "-e", help="Episodes to show (repeatable; default the first)."),
     save: Optional[Path] = typer.Option(None, "--save", help="Write an .rrd file instead of opening a viewer."),
     serve: bool = typer.Option(False, "--serve", help="Serve the web viewer (for a remote machine); Ctrl-C stops."),
@@ -136,7 +136,7 @@ def render(
 
 @app.command()
 def export(
-    path: Path = typer.Argument(..., help="A datagen store."),
+    path: str = typer.Argument(..., help="A datagen store (a path or a store URL)."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder (a .zarr path for diffusion-policy)."),
     format: str = typer.Option("hdf5", "--format", help="hdf5 (ACT), lerobot (LeRobotDataset v3.0) or "
                                "diffusion-policy (zarr v2 ReplayBuffer)."),

@@ -6,6 +6,7 @@ import collections
 import datetime
 import math
 import shutil
+import tempfile
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -19,7 +20,7 @@ from datagen.pipeline.rollout import RECORD_UNTIL
 from datagen.pipeline.sinks import EpisodeSink, Sharded, ShardSink, SpoolSink
 from datagen.pipeline.workers import check_workers, iter_attempts
 from datagen.pipeline.writer import QUEUE_DEPTH, BackgroundWriter
-from datagen.store import durable
+from datagen.store import durable, remote
 from datagen.store.format import IMAGE_CODECS, EpisodeStore, chunk_rows
 from datagen.store.sharded import ShardedDataset, is_sharded
 from experts import expert_options
@@ -36,7 +37,7 @@ RESUME_KEYS = ("task", "env_kwargs", "cameras", "depth", "noise", "base_seed", "
 class RunSummary:
     """What one ``datagen run`` did."""
 
-    out: Path
+    out: remote.Location
     verified: int = 0  # stored by this run
     attempted: int = 0  # tried by this run
     total_episodes: int = 0  # in the store afterwards
@@ -152,13 +153,16 @@ def _version(package: str) -> str:
         return "unknown"
 
 
-def open_output(config: GenerationConfig, out: Path, resume: bool, overwrite: bool, zarr_format: int,
+def open_output(config: GenerationConfig, out: remote.Location, resume: bool, overwrite: bool, zarr_format: int,
                 described: dict[str, Any], sharded: bool = False) -> EpisodeStore | ShardedDataset:
     """Create the output store (a sharded dataset if ``sharded``), or reopen it for ``resume``
     after checking it matches."""
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite exclude each other")
-    if resume and out.exists():
+    if sharded and remote.is_url(out):  # its index is replaced by rename, and every node would need the bucket
+        raise ConfigError(f"--backend ray writes a sharded dataset to a shared filesystem, not to {out}; "
+                          "use the local backend for a store URL")
+    if resume and remote.exists(out):
         if sharded != is_sharded(out):
             raise StoreError(f"cannot resume {out} with this backend: it is {'' if is_sharded(out) else 'not '}a "
                              "sharded dataset (--backend ray writes one)")
@@ -191,12 +195,12 @@ def _normalise(value: Any) -> Any:
     return value
 
 
-def prepare_output(config: GenerationConfig, out: Path, *, resume: bool = False, overwrite: bool = False,
+def prepare_output(config: GenerationConfig, out: Path | str, *, resume: bool = False, overwrite: bool = False,
                    zarr_format: int = 3, backend: str = "local", workers: int = 1) -> EpisodeStore | ShardedDataset:
     """Validate the settings, then create (or reopen for resume) the output: one store, or for the
     Ray backend a sharded dataset that its workers write in parallel."""
     described = validate_config(config, workers, streamed=True)
-    return open_output(config, Path(out), resume, overwrite, zarr_format, described,
+    return open_output(config, remote.location(out), resume, overwrite, zarr_format, described,
                        sharded=backend == "ray")
 
 
@@ -225,8 +229,11 @@ def _episode_route(config: GenerationConfig, store: EpisodeStore | ShardedDatase
     writer = BackgroundWriter(store)
     if workers == 1 and backend == "local":
         return writer, writer.sink(), None
-    spool = durable.sibling(store.path, durable.SPOOL_TAG)
-    spool.mkdir()
+    if remote.is_url(store.path):  # spools are scratch files: local, beside nothing
+        spool = Path(tempfile.mkdtemp(prefix="datagen-spool-"))
+    else:
+        spool = durable.sibling(store.path, durable.SPOOL_TAG)
+        spool.mkdir()
     return writer, SpoolSink(spool, config.image_codec), spool
 
 

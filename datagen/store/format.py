@@ -33,6 +33,9 @@ Commit protocol (crash-consistent; a crash at any point leaves the old or the ne
 5. A new store is built in a hidden sibling directory (``.<name>.creating-<id>``), fsynced, and
    renamed into place when complete: a run killed while creating leaves no store, and a store
    with no committed episode is replaced by a plain rerun.
+
+A store URL (``s3://bucket/path.zarr``) keeps steps 1-3 with atomic object PUTs for renames and
+fsyncs, and uploads a new store whole, root metadata last, for step 5 (:mod:`datagen.store.remote`).
 """
 
 from __future__ import annotations
@@ -46,8 +49,8 @@ from typing import Any, Iterable
 import numpy as np
 import zarr
 
-from datagen.errors import StoreError, StoreExistsError
-from datagen.store import durable, layout
+from datagen.errors import DatagenError, StoreError, StoreExistsError
+from datagen.store import durable, layout, remote
 from datagen.store.append import EpisodeAppender
 from datagen.store.layout import (DEPTH_PREFIX, IMAGE_CODECS, IMAGE_PREFIX, IMAGE_PREFIXES, META_FIELDS, SCHEMA,
                                   RepairReport, committed_prefix, compressor, depth_key, image_key, is_frame_key,
@@ -66,10 +69,12 @@ def chunk_rows(row_shape: tuple[int, ...], itemsize: int) -> int:
     return int(max(1, min(CHUNK_BYTES // max(row_bytes, 1), 8192)))
 
 
-def is_store(path: Path) -> bool:
-    """Whether ``path`` looks like a mujoco-datagen store (has our schema attribute)."""
+def is_store(path: Path | str) -> bool:
+    """Whether ``path`` (or a store URL) looks like a mujoco-datagen store (has our schema attribute)."""
     try:
-        return zarr.open_group(str(path), mode="r").attrs.get("schema") == SCHEMA
+        path = remote.location(path)
+        where = remote.zarr_store(path, read_only=True) if remote.is_url(path) else str(path)
+        return zarr.open_group(where, mode="r").attrs.get("schema") == SCHEMA
     except Exception:  # any unreadable path is simply not a store
         return False
 
@@ -77,7 +82,7 @@ def is_store(path: Path) -> bool:
 class EpisodeStore:
     """Append-only episode store; open with :meth:`create` or :meth:`open`."""
 
-    def __init__(self, root: zarr.Group, path: Path, journal: durable.Journal | None = None) -> None:
+    def __init__(self, root: zarr.Group, path: remote.Location, journal: durable.Journal | None = None) -> None:
         self._root = root
         self.path = path
         self._journal = journal  # set when writable: what to fsync at the next barrier
@@ -89,22 +94,20 @@ class EpisodeStore:
 
     # ------------------------------------------------------------ opening
     @classmethod
-    def create(cls, path: Path, attrs: dict[str, Any], zarr_format: int = 3, overwrite: bool = False,
+    def create(cls, path: Path | str, attrs: dict[str, Any], zarr_format: int = 3, overwrite: bool = False,
                fsync: bool = True) -> "EpisodeStore":
-        """New empty store at ``path``, built aside and renamed into place; ``overwrite`` replaces
+        """New empty store at ``path`` (or a URL), built aside and renamed into place; ``overwrite`` replaces
         an existing *datagen* store only (one with no committed episode is replaced anyway).
         ``fsync=False`` skips every fsync barrier (a scratch spool that no crash needs to survive)."""
-        path = Path(path)
-        replace = path.exists()
+        path = remote.location(path)
+        replace = remote.exists(path)
         if replace:
-            if not is_store(path):
-                if not overwrite:
-                    raise StoreExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
-                raise StoreError(f"{path} exists and is not a mujoco-datagen store; refusing to overwrite it")
-            if not overwrite and cls.open(path).n_episodes:
-                raise StoreExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
-            if durable.is_locked(path):
-                raise StoreError(f"{path} is being written by another process")
+            cls._check_replaceable(path, overwrite)
+        if remote.is_url(path):  # no rename on object storage: upload it whole, root metadata last
+            if replace:
+                remote.remove(path)
+            remote.upload(path, lambda where: cls._build(where, attrs, zarr_format))
+            return cls._open(path, "r+", None)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             durable.remove_stale_siblings(path)
@@ -124,9 +127,25 @@ class EpisodeStore:
             shutil.rmtree(built, ignore_errors=True)
             raise
 
+    @classmethod
+    def _check_replaceable(cls, path: remote.Location, overwrite: bool) -> None:
+        """Refuse to replace what is at ``path`` unless it is a store with no committed episode (or
+        ``overwrite``) that nobody writes, or a store URL's half-uploaded objects."""
+        if not is_store(path):
+            if remote.is_url(path) and remote.is_half_created(path):
+                return
+            if not overwrite:
+                raise StoreExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
+            raise StoreError(f"{path} exists and is not a mujoco-datagen store; refusing to overwrite it")
+        if not overwrite and cls.open(path).n_episodes:
+            raise StoreExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
+        if not remote.is_url(path) and durable.is_locked(path):
+            raise StoreError(f"{path} is being written by another process")
+
     @staticmethod
-    def _build(path: Path, attrs: dict[str, Any], zarr_format: int) -> None:
-        root = zarr.open_group(str(path), mode="w-", zarr_format=zarr_format, attributes={"schema": SCHEMA, **attrs})
+    def _build(path: Path | Any, attrs: dict[str, Any], zarr_format: int) -> None:
+        where = str(path) if isinstance(path, Path) else path  # a directory, or a zarr store object
+        root = zarr.open_group(where, mode="w-", zarr_format=zarr_format, attributes={"schema": SCHEMA, **attrs})
         root.create_group("data")
         meta = root.create_group("meta")
         for name, dtype in {"ends": np.int64, **META_FIELDS}.items():
@@ -134,16 +153,18 @@ class EpisodeStore:
                               compressors=compressor(zarr_format, name))
 
     @classmethod
-    def open(cls, path: Path, mode: str = "r") -> "EpisodeStore":
-        """Open an existing store (``mode`` "r" or "r+"); raises :class:`StoreError` if it isn't one.
-        A sharded dataset (:mod:`datagen.store.sharded`) opens read-only as one store.
+    def open(cls, path: Path | str, mode: str = "r") -> "EpisodeStore":
+        """Open an existing store or store URL (``mode`` "r" or "r+"); raises :class:`StoreError` if it
+        isn't one. A sharded dataset (:mod:`datagen.store.sharded`) opens read-only as one store.
 
-        "r+" takes the writer lock and repairs the store (see :attr:`repair_report`)."""
-        path = Path(path)
+        "r+" takes the writer lock (local stores) and repairs the store (see :attr:`repair_report`)."""
+        path = remote.location(path)
         if mode not in ("r", "r+"):
             raise ValueError(f"mode must be 'r' or 'r+', got {mode!r}")
-        if not path.exists():
+        if not remote.exists(path):
             raise StoreError(f"{path} does not exist")
+        if remote.is_url(path):
+            return cls._open(path, mode, None)
         from datagen.store import sharded  # a sharded dataset reads as one store
 
         if sharded.is_sharded(path):
@@ -159,12 +180,18 @@ class EpisodeStore:
             raise
 
     @classmethod
-    def _open(cls, path: Path, mode: str, lock: int | None) -> "EpisodeStore":
+    def _open(cls, path: remote.Location, mode: str, lock: int | None) -> "EpisodeStore":
+        # Writable: a journal of what to fsync. On a URL it stays empty: each PUT is durable once it returns.
         journal = durable.Journal() if mode == "r+" else None
         try:
-            location = durable.TrackingStore(path, journal=journal) if journal is not None else str(path)
+            if remote.is_url(path):
+                location: Any = remote.zarr_store(path, read_only=mode == "r")
+            else:
+                location = durable.TrackingStore(path, journal=journal) if journal is not None else str(path)
             root = zarr.open_group(location, mode=mode)
             schema = root.attrs.get("schema")
+        except DatagenError:  # e.g. a URL whose driver is not installed: its own message
+            raise
         except Exception as exc:
             raise StoreError(f"{path} is not a zarr store ({type(exc).__name__}: {exc})") from None
         if schema != SCHEMA:
@@ -210,7 +237,9 @@ class EpisodeStore:
 
     def _repair(self) -> RepairReport:
         """Delete stray temporary files and trim torn rows and entries (writers only)."""
-        report = RepairReport(removed=durable.remove_partials(self.path) + durable.remove_stale_siblings(self.path))
+        report = RepairReport()
+        if not remote.is_url(self.path):  # object storage has no partial files or siblings
+            report.removed = durable.remove_partials(self.path) + durable.remove_stale_siblings(self.path)
         report.torn_rows, report.torn_entries = self._trim_tail()
         self._torn = False
         return report
@@ -378,5 +407,7 @@ class EpisodeStore:
             self._journal.sync(self._fsync)
 
     def size_bytes(self) -> int:
-        """Bytes on disk."""
+        """Bytes on disk (or in the bucket)."""
+        if remote.is_url(self.path):
+            return remote.size_bytes(self.path)
         return sum(p.stat().st_size for p in self.path.rglob("*") if p.is_file())

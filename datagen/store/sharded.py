@@ -24,7 +24,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from datagen.errors import StoreError, StoreExistsError
-from datagen.store import durable, layout
+from datagen.store import durable, layout, remote
 from datagen.store.format import META_FIELDS, EpisodeStore
 
 SHARDED_SCHEMA = "mujoco-datagen-shards/1"
@@ -33,8 +33,8 @@ SHARDS_DIR = "shards"
 
 
 def is_sharded(path: Path) -> bool:
-    """Whether ``path`` is a sharded dataset (a directory with our index)."""
-    return (Path(path) / INDEX_NAME).is_file()
+    """Whether ``path`` is a sharded dataset (a directory with our index; never a store URL)."""
+    return not remote.is_url(path) and (Path(path) / INDEX_NAME).is_file()
 
 
 def read_index(path: Path) -> dict[str, Any]:
@@ -250,12 +250,12 @@ class ConcatRows:
         return np.concatenate(parts)
 
 
-def merge(source: Path, out: Path, overwrite: bool = False) -> EpisodeStore:
-    """Copy sharded dataset ``source`` into one store at ``out``, in the index's order."""
+def merge(source: Path, out: Path | str, overwrite: bool = False) -> EpisodeStore:
+    """Copy sharded dataset ``source`` into one store at ``out`` (a path or a store URL), in the index's order."""
     src = ShardedStore(source)
     if not src.n_episodes:
         raise StoreError(f"{source} has no episodes to merge")
-    dst = EpisodeStore.create(Path(out), src.attrs, zarr_format=src.zarr_format, overwrite=overwrite)
+    dst = EpisodeStore.create(out, src.attrs, zarr_format=src.zarr_format, overwrite=overwrite)
     for index in range(src.n_episodes):
         shard, j = src.locate(index)
         dst.append_from(shard, j)

@@ -29,6 +29,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from datagen.errors import ConfigError, MissingExtraError, StoreError, StoreExistsError, UnknownCameraError
+from datagen.store import remote
 from datagen.store.format import EpisodeStore
 
 #: format name -> (module in this package, one line for --help).
@@ -117,9 +118,9 @@ def _tree_bytes(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
 
 
-def _check_output(src: Path, out: Path, module: ModuleType, fmt: str, overwrite: bool) -> None:
-    src_r, out_r = src.resolve(), out.resolve()
-    if out_r == src_r or src_r in out_r.parents or out_r in src_r.parents:
+def _check_output(src: Path | str, out: Path, module: ModuleType, fmt: str, overwrite: bool) -> None:
+    src_r, out_r = (src.resolve() if isinstance(src, Path) else None), out.resolve()
+    if src_r is not None and (out_r == src_r or src_r in out_r.parents or out_r in src_r.parents):
         raise ConfigError(f"--out {out} overlaps the source store {src}")
     if not out.exists() or (out.is_dir() and not any(out.iterdir())):
         return
@@ -129,10 +130,13 @@ def _check_output(src: Path, out: Path, module: ModuleType, fmt: str, overwrite:
         raise StoreError(f"{out} is not a {fmt} export; refusing to replace it")
 
 
-def export(src: Path, out: Path, fmt: str, options: ExportOptions = ExportOptions(), overwrite: bool = False,
+def export(src: Path | str, out: Path, fmt: str, options: ExportOptions = ExportOptions(), overwrite: bool = False,
            on_start: Callable[[int], Advance] | None = None) -> ExportReport:
-    """Export store ``src`` to ``out`` in format ``fmt``; ``on_start(total_steps)`` returns a progress callback."""
-    src, out = Path(src), Path(out)
+    """Export store ``src`` (a path or a store URL) to the local ``out`` in format ``fmt``;
+    ``on_start(total_steps)`` returns a progress callback."""
+    src, out = remote.location(src), remote.location(out)
+    if not isinstance(out, Path):
+        raise ConfigError(f"export writes local files; --out {out} is a URL (export here, then upload)")
     module = format_module(fmt)
     if options.video_codec not in VIDEO_CODECS:
         raise ConfigError(f"--video-codec must be one of {', '.join(VIDEO_CODECS)}, got {options.video_codec!r}")
