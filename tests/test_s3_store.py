@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from conftest import run_cli, tree_digest
+from datagen.errors import StoreError
 
 pytest.importorskip("s3fs")
 moto_server = pytest.importorskip("moto.server")
@@ -108,6 +109,47 @@ def test_a_torn_commit_is_invisible_and_resume_finishes_byte_identical(s3, local
     assert bucket_digest(s3, url, skip=("zarr.json",)) == tree_digest(local, skip=("zarr.json",))
 
 
+@pytest.mark.slow  # two runs of 5 episodes and one resume: ~35 s
+def test_readers_during_a_run_see_only_committed_episodes_and_kill_9_resumes_byte_identical(s3, tmp_path):
+    """A reader loop on the URL while a run writes it, the run killed (-9) after its first commit
+    (4 episodes before its end: an open takes ~0.5-1.5 s on a loaded machine, an episode ~1.5 s)."""
+    import signal
+    import subprocess
+    import sys
+
+    from datagen.store.format import EpisodeStore
+
+    local, url = tmp_path / "five.zarr", f"s3://{BUCKET}/killed.zarr"
+    run_cli(*RUN, "--n", "5", "--out", str(local), check=True)
+    reference = EpisodeStore.open(local)
+    run = subprocess.Popen([sys.executable, "-m", "datagen", *RUN, "--n", "5", "--out", url],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    opens, seen = 0, []
+    try:
+        while run.poll() is None:
+            try:
+                store = EpisodeStore.open(url)
+            except StoreError as exc:  # only until the root metadata is uploaded, as a local store is renamed in
+                assert str(exc) == f"{url} does not exist", exc
+                continue
+            opens += 1
+            seen.append(store.n_episodes)
+            np.testing.assert_array_equal(store.episode_ends, reference.episode_ends[:store.n_episodes])
+            if store.n_episodes:  # the newest visible episode is whole: no torn rows
+                np.testing.assert_array_equal(store.get_episode(-1)["action"],
+                                              reference.get_episode(store.n_episodes - 1)["action"])
+            if store.n_episodes >= 1:
+                run.send_signal(signal.SIGKILL)
+                break
+    finally:
+        run.wait(timeout=60)
+    assert run.returncode == -signal.SIGKILL, "the run finished before the reader saw its first commit"
+    assert opens >= 2 and seen == sorted(seen), (opens, seen)
+    assert EpisodeStore.open(url).n_episodes < 5
+    run_cli(*RUN, "--n", "5", "--out", url, "--resume", check=True)
+    assert bucket_digest(s3, url, skip=("zarr.json",)) == tree_digest(local, skip=("zarr.json",))
+
+
 class FailingPuts:
     """An fsspec filesystem whose ``pipe_file`` raises at call ``fail_at`` (a crash mid-upload)."""
 
@@ -144,6 +186,8 @@ def test_a_crash_at_any_object_of_a_creation_leaves_no_store_and_a_plain_create_
             EpisodeStore.create(url, attrs, zarr_format=zarr_format)
         monkeypatch.setattr(remote, "filesystem", real)
         assert not is_store(url), k  # the root metadata (the schema) goes last
+        with pytest.raises(StoreError, match="does not exist"):  # to readers too, as a local store not renamed in
+            EpisodeStore.open(url)
         assert remote.is_half_created(url) == (k > 0), k
         store = EpisodeStore.create(url, attrs, zarr_format=zarr_format)  # a plain create replaces it
         assert store.n_episodes == 0 and len(remote.keys(url)) == objects

@@ -161,8 +161,8 @@ class EpisodeStore:
         path = remote.location(path)
         if mode not in ("r", "r+"):
             raise ValueError(f"mode must be 'r' or 'r+', got {mode!r}")
-        if not remote.exists(path):
-            raise StoreError(f"{path} does not exist")
+        if not remote.exists(path) or (remote.is_url(path) and not remote.is_complete(path)):
+            raise StoreError(f"{path} does not exist")  # a URL: not until its root metadata is uploaded
         if remote.is_url(path):
             return cls._open(path, mode, None)
         from datagen.store import sharded  # a sharded dataset reads as one store

@@ -103,8 +103,20 @@ def keys(url: str) -> list[str]:
 
 
 def exists(location: Location) -> bool:
-    """Whether anything is at ``location``: a local path, or any object under a URL."""
-    return bool(keys(location)) if is_url(location) else Path(location).exists()
+    """Whether anything is at ``location``: a local path, or any object under a URL (one listing)."""
+    if not is_url(location):
+        return Path(location).exists()
+    fs, root = filesystem(location)
+    try:
+        return bool(fs.ls(root))
+    except FileNotFoundError:
+        return False
+
+
+def is_complete(url: str) -> bool:
+    """Whether the root metadata that carries the schema is there (the store's upload finished)."""
+    fs, root = filesystem(url)
+    return any(fs.exists(f"{root}/{key}") for key in ("zarr.json", ".zattrs"))
 
 
 def is_half_created(url: str) -> bool:
