@@ -89,6 +89,7 @@ class EpisodeStore:
         self._torn = False  # a failed add_episode may have left rows past the last end
         self._fsync = True
         self._release = lambda: None
+        self._writer_arrays: dict[str, zarr.Array] = {}  # see _writer_array
         self.repair_report = RepairReport()
         self._ends = self._committed_ends(strict=journal is not None)
 
@@ -251,7 +252,7 @@ class EpisodeStore:
             if torn := trim(self._tail_array(key, np.empty(0)), self.n_steps):  # chunks as add_episode writes them
                 rows[key] = torn
         for name in ("ends", *META_FIELDS):
-            if torn := trim(self._root[f"meta/episode_{name}"], self.n_episodes):
+            if torn := trim(self._writer_array(f"meta/episode_{name}"), self.n_episodes):
                 entries[f"episode_{name}"] = torn
         self._sync()
         return rows, entries
@@ -341,11 +342,11 @@ class EpisodeStore:
         end = self.n_steps + episode.finish()
         n = self.n_episodes
         for name, value in meta.items():
-            array = self._root[f"meta/episode_{name}"]
+            array = self._writer_array(f"meta/episode_{name}")
             array.resize((n + 1,))
             array[n] = value
         self._sync()  # the rows and entries are on disk before the end that commits them
-        ends = self._root["meta/episode_ends"]
+        ends = self._writer_array("meta/episode_ends")
         ends.resize((n + 1,))  # a reader now sees a trailing 0: still n episodes
         ends[n] = end  # committed
         self._sync()
@@ -380,7 +381,20 @@ class EpisodeStore:
     def _tail_array(self, key: str, value: np.ndarray) -> zarr.Array:
         # Every chunk we write holds data: skipping zarr's "is it all fill value?" scan saves
         # 1.6 ms per 480x640 frame (2.9 -> 1.3 ms with lz4, measured). A runtime setting.
-        return self._data_array(key, value).with_config({"write_empty_chunks": True})
+        name = f"data/{key}"
+        if name not in self._writer_arrays:
+            self._writer_arrays[name] = self._data_array(key, value).with_config({"write_empty_chunks": True})
+        return self._writer_arrays[name]
+
+    def _writer_array(self, name: str) -> zarr.Array:
+        """The writer's handle of array ``name`` (``meta/episode_ends``, ...), opened once.
+
+        Reopening an array lists its group and reads and parses its metadata: a third of a short
+        (PushT) episode's commit (measured). A handle follows its own resizes, and nobody else
+        writes while we hold the writer lock."""
+        if name not in self._writer_arrays:
+            self._writer_arrays[name] = self._root[name]
+        return self._writer_arrays[name]
 
     def _data_array(self, key: str, value: np.ndarray) -> zarr.Array:
         group = self._root["data"]
