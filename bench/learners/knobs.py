@@ -1,4 +1,4 @@
-"""Data knobs for the state chunk learners: number of demos and DART noise (issue 11, part 3).
+"""Data knobs: number of demos and DART noise (issue 11, part 3), state chunk learners and peg-stage `tool` images.
 
 Each row: generate its store with ``datagen run`` (skipped when the store exists), train the
 learner on it (optionally only its first K episodes, ``--episodes K``) for a fixed budget of
@@ -8,6 +8,8 @@ per row goes to ``data/knobs/results.jsonl``; ``table`` prints the rows as a mar
     python bench/learners/knobs.py run --rows l6_k10,l6_k50,l6_k100,l6_k200,l6_n002,l6_n005
     python bench/learners/knobs.py run --rows tc100
     python bench/learners/knobs.py run --rows tc_full,tc_full_n002 --steps 15000
+    python bench/learners/knobs.py run --rows peg_prof_k10,peg_prof_k50,peg_prof_k100,peg_prof_k200 --steps 3000
+    python bench/learners/knobs.py run --rows peg_cnn_k10,peg_cnn_k50,peg_cnn_k100,peg_cnn_k200 --steps 6000
     python bench/learners/knobs.py run --rows l6_k100,l6_n002,l6_n005 --seed 1 --suffix _s1
     python bench/learners/knobs.py table
 
@@ -30,6 +32,13 @@ HERE = Path(__file__).resolve().parent
 OUT = Path("data/knobs")
 L6 = dict(task="lite6_grasp", learner="lite6_grasp.py", train=["--hidden", "256", "--yaw-features"])
 TC = dict(task="transfer_cube", learner="transfer_cube.py", train=["--hidden", "256", "--joints-relative"])
+# peg stage from `tool` images (peg_stage_tool_cnn.py): one 200-demo DART store, first K episodes; the
+# scene is checked (bench/learners/scene_check.py) before every evaluation. Steps: profile 3000 x 256, cnn 6000 x 32.
+PEG = dict(task="peg_stage", learner="peg_stage_tool_cnn.py", store="data/tcnn/peg_tool_dart200.zarr", n=200,
+           cameras="tool", gen=["--noise", "0.1", "--image-size", "96x128", "--workers", "2"], eval_workers=2,
+           eval=["--obs-type", "pixels", "--cameras", "tool", "--image-size", "96x128"])
+PEG_PROFILE = ["--model", "profile", "--batch", "256", "--lr", "1e-3", "--log-every", "500"]
+PEG_CNN = ["--model", "cnn", "--shift", "2", "--time-budget", "0", "--log-every", "500"]
 ROWS = {
     "l6_k10": dict(L6, store="data/l6_200.zarr", n=200, gen=[], episodes=10),
     "l6_k50": dict(L6, store="data/l6_200.zarr", n=200, gen=[], episodes=50),
@@ -45,6 +54,9 @@ ROWS = {
     "tc_full_n002": dict(TC, store="data/tcA/tc100_full_n002.zarr", n=100,
                          gen=["--record-until", "max-steps", "--noise", "0.02", "--workers", "2"], episodes=0, eval_workers=2),
 }
+for k in (10, 50, 100, 200):
+    ROWS[f"peg_prof_k{k}"] = dict(PEG, train=PEG_PROFILE, episodes=k)
+    ROWS[f"peg_cnn_k{k}"] = dict(PEG, train=PEG_CNN, episodes=k)
 
 
 def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -74,17 +86,25 @@ def run_row(name: str, steps: int, n_eval: int, suffix: str = "", seed: int = 0)
     gen_s = None
     if not store.exists():
         t = time.perf_counter()
-        sh(["datagen", "run", "--task", row["task"], "--n", str(row["n"]), "--cameras", "none",
+        sh(["datagen", "run", "--task", row["task"], "--n", str(row["n"]), "--cameras", row.get("cameras", "none"),
             "--out", str(store), *row["gen"]], log)
         gen_s = round(time.perf_counter() - t, 1)
     ckpt = OUT / f"{name}{suffix}.pt"
     train_out = sh([sys.executable, str(HERE / row["learner"]), "train", "--data", str(store), "--out", str(ckpt),
                     *row["train"], "--steps", str(steps), "--episodes", str(row["episodes"]), "--seed", str(seed)], log)
-    summary = json.loads(re.findall(r"checkpoint .*?; (\{.*\})", train_out)[-1])
-    epochs = int(re.findall(r"\((\d+) epochs", train_out)[-1])
+    if "cameras" in row:  # peg_stage_tool_cnn.py: "training time: S s ...; dataset E episodes, F frames"
+        train_s, episodes, frames = re.findall(r"training time: (\d+) s .*dataset (\d+) episodes, (\d+) frames",
+                                               train_out)[-1]
+        summary = dict(train_s=float(train_s), episodes=int(episodes), windows=int(frames),
+                       heldout=re.findall(r"held-out (all .*)", train_out)[-1])
+        epochs = None
+        sh([sys.executable, str(HERE / "scene_check.py"), str(store)], log)  # fails the row if the scene changed
+    else:
+        summary = json.loads(re.findall(r"checkpoint .*?; (\{.*\})", train_out)[-1])
+        epochs = int(re.findall(r"\((\d+) epochs", train_out)[-1])
     t = time.perf_counter()
     ev = json.loads(sh(["datagen", "eval", "--task", row["task"], "--policy", f"{HERE / row['learner']}:load",
-                        "--policy-arg", f"checkpoint={ckpt}", "--n", str(n_eval),
+                        "--policy-arg", f"checkpoint={ckpt}", *row.get("eval", []), "--n", str(n_eval),
                         "--workers", str(row.get("eval_workers", 1)), "--json"], log).strip().splitlines()[-1])
     eval_s = round(time.perf_counter() - t, 1)
     stages = ev["final_stage_counts"]
@@ -92,7 +112,7 @@ def run_row(name: str, steps: int, n_eval: int, suffix: str = "", seed: int = 0)
                   train_episodes=summary["episodes"], windows=summary["windows"], steps=steps, epochs=epochs,
                   train_s=summary["train_s"], eval_s=eval_s, gen_s=gen_s, n=ev["n"], successes=ev["successes"],
                   ci95=ev["success_ci95"], stage_ge3=sum(c for s, c in stages.items() if int(s) >= 3),
-                  stages=stages, final_reward_mean=ev["final_reward_mean"])
+                  stages=stages, final_reward_mean=ev["final_reward_mean"], heldout=summary.get("heldout"))
     with open(OUT / "results.jsonl", "a") as f:
         f.write(json.dumps(result) + "\n")
     print(json.dumps(result), flush=True)
@@ -105,8 +125,9 @@ def table() -> None:
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         lo, hi = r["ci95"]
+        epochs = "" if r.get("epochs") is None else f" ({r['epochs']})"
         print(f"| {r['row']} | {r['store']} | {r['episodes_used']} ({r['train_episodes']}) | {r['windows']} | "
-              f"{r['steps']} ({r['epochs']}) | {r['train_s']:.0f} s | {r['successes']}/{r['n']} | "
+              f"{r['steps']}{epochs} | {r['train_s']:.0f} s | {r['successes']}/{r['n']} | "
               f"[{100 * lo:.0f}, {100 * hi:.0f}] | {r['stage_ge3']}/{r['n']} |")
 
 

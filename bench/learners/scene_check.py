@@ -1,0 +1,62 @@
+"""Does a store's scene still match the current code? Compare stored frames with fresh renders.
+
+For the first ``--episodes`` episodes: reset a fresh env (task, env kwargs and cameras from the
+store's attributes, as ``datagen eval --obs-type pixels`` builds it) with the episode's seed and
+compare its first frame of each camera with the stored first frame. A changed light, material or
+camera (another commit since the data were generated) shows as a nonzero difference; evaluating a
+policy trained on the store would then be out of distribution. Exit status 1 on a mismatch.
+
+    python bench/learners/scene_check.py data/tcnn/peg_tool_dart200.zarr
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+REPO = Path(__file__).resolve().parents[2]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from envs.registry import get_task, load_task_modules  # noqa: E402
+
+
+def check(store: str, episodes: int = 1, tolerance: float = 0.0) -> bool:
+    z = zarr.open_group(store, mode="r")
+    attrs = dict(z.attrs)
+    ends = z["meta/episode_ends"][:]
+    seeds = z["meta/episode_seed"][:]
+    load_task_modules()
+    env = get_task(attrs["task"]).make_env(obs_type="pixels", camera_names=tuple(attrs["cameras"]),
+                                           **attrs["env_kwargs"])
+    same = True
+    for ep in range(min(episodes, len(ends))):
+        start = 0 if ep == 0 else int(ends[ep - 1])
+        obs, _ = env.reset(seed=int(seeds[ep]))
+        for cam in attrs["cameras"]:
+            stored = z[f"data/observation.images.{cam}"][start].astype(np.int16)
+            fresh = np.asarray(obs["pixels"][cam]).astype(np.int16)
+            diff = np.abs(stored - fresh)
+            ok = diff.mean() <= tolerance
+            same &= ok
+            print(f"episode {ep} seed {int(seeds[ep])} {cam}: mean |stored - fresh| {diff.mean():.3f}, "
+                  f"max {diff.max()} -> {'same' if ok else 'DIFFERENT'}")
+    env.close()
+    return same
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("store")
+    ap.add_argument("--episodes", type=int, default=1)
+    ap.add_argument("--tolerance", type=float, default=0.0, help="allowed mean absolute difference (grey levels)")
+    args = ap.parse_args()
+    sys.exit(0 if check(args.store, args.episodes, args.tolerance) else 1)
+
+
+if __name__ == "__main__":
+    main()
