@@ -318,6 +318,16 @@ def test_kill_9_then_repair_and_resume_gives_the_uninterrupted_store(run_referen
     kill_repair_resume(run_reference, tmp_path, trials=3)
 
 
+def test_a_kill_after_the_last_commit_before_the_attempts_update_resumes_to_the_same_attrs(run_reference, tmp_path):
+    """The window `test_kill_9_twenty_times` hit once: every episode committed, ``attempts`` not yet written."""
+    reference, _ = run_reference
+    path = tmp_path / "s.zarr"
+    shutil.copytree(reference, path)
+    del zarr.open_group(str(path), mode="r+").attrs["attempts"]
+    run_cli(*RUN, "-o", str(path), "--resume", check=True)
+    assert_same_dataset(path, reference)
+
+
 @pytest.mark.slow
 def test_kill_9_twenty_times(run_reference, tmp_path):
     kill_repair_resume(run_reference, tmp_path, trials=20)

@@ -252,6 +252,10 @@ def generate(
         raise ConfigError(f"--n must be at least 1, got {n}")
     summary = RunSummary(out=store.path, total_episodes=store.n_episodes)
     if store.n_episodes >= n:
+        # A run killed between its last commit and the attempts update below left them unrecorded.
+        done = int(store.episode_meta("attempt")[-1]) + 1
+        if int(store.attrs.get("attempts", 0)) < done:
+            store.update_attrs({"attempts": done})
         return summary
     first = int(store.episode_meta("attempt")[-1]) + 1 if store.n_episodes else 0
     budget = max_attempts if max_attempts is not None else 10 * n + 20
