@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import os
 import shutil
+import threading
 import uuid
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 from zarr.storage import LocalStore
 
@@ -32,6 +34,12 @@ SPOOL_TAG = "spool"  # worker processes' per-attempt spool stores, copied into t
 #: fsync at the barriers (``DATAGEN_FSYNC=0`` turns it off: a kill is still survived, a power cut
 #: may then lose the last episodes, e.g. on a scratch disk where speed matters more).
 FSYNC = os.environ.get("DATAGEN_FSYNC", "1") != "0"
+#: fsyncs in flight at once within a barrier. ext4 commits its journal once for all of them: a
+#: commit's ~60 files and directories take a few ms together instead of 60-160 ms one after
+#: another (measured), which was most of a short PushT episode's write.
+FSYNC_THREADS = 8
+_fsync_pool: ThreadPoolExecutor | None = None
+_fsync_pool_lock = threading.Lock()
 
 
 class Journal:
@@ -52,10 +60,9 @@ class Journal:
     def sync(self, fsync: bool = True) -> None:
         """fsync every changed file, then the directories that hold their (new) names (``fsync=False``:
         only forget them)."""
-        for path in sorted(self.files) if fsync else ():
-            fsync_path(path)
-        for path in sorted(self.dirs, key=lambda p: len(p.parts), reverse=True) if fsync else ():
-            fsync_path(path)
+        if fsync:
+            fsync_all(sorted(self.files))
+            fsync_all(sorted(self.dirs, key=lambda p: len(p.parts), reverse=True))
         self.files.clear()
         self.dirs.clear()
 
@@ -99,12 +106,29 @@ def fsync_path(path: Path) -> None:
         os.close(fd)
 
 
+def fsync_all(paths: Iterable[Path]) -> None:
+    """fsync every path (as :func:`fsync_path`), several at once; returns when all are on disk."""
+    global _fsync_pool
+    paths = list(paths) if FSYNC else []
+    if len(paths) < 2:
+        for path in paths:
+            fsync_path(path)
+        return
+    with _fsync_pool_lock:
+        if _fsync_pool is None:
+            _fsync_pool = ThreadPoolExecutor(FSYNC_THREADS, thread_name_prefix="datagen-fsync")
+    for _ in _fsync_pool.map(fsync_path, paths):  # consume: waits for all, re-raises any error
+        pass
+
+
 def fsync_tree(path: Path) -> None:
-    """fsync every file and directory under ``path`` (deepest first), and ``path`` itself."""
+    """fsync every file, then every directory under ``path`` (deepest first), and ``path`` itself."""
+    files, dirs = [], []
     for dirpath, _, filenames in os.walk(path, topdown=False):
-        for name in filenames:
-            fsync_path(Path(dirpath) / name)
-        fsync_path(Path(dirpath))
+        files.extend(Path(dirpath) / name for name in filenames)
+        dirs.append(Path(dirpath))
+    fsync_all(files)
+    fsync_all(dirs)
 
 
 def lock_writer(path: Path) -> int:
