@@ -3,6 +3,8 @@
 The raw limit is what any data generator must do at least: the same number of physics steps
 and the same frames rendered with a bare ``mujoco.Renderer``, nothing else (no expert, no
 verification, no storage). Ratio = raw time / factory time (1.0 = no overhead; target >= 0.85).
+The CPU ratio (process CPU seconds, every thread: rendering, compression, fsync waits excluded)
+is printed beside it: on a shared machine it moves far less with the load than wall time does.
 
     python bench/bench_factory.py peg_stage 20 [--cameras front] [--image-size 480x640] [--workers 1]
 """
@@ -35,15 +37,26 @@ def make_config(task: str, cameras: str | None, image_size: str | None, mode: st
 
 def time_factory(config: GenerationConfig, n: int, workers: int) -> tuple[float, int]:
     """Seconds for ``datagen run`` (store creation included) and the steps it stored."""
+    wall, _, steps = time_factory_cpu(config, n, workers)
+    return wall, steps
+
+
+def time_factory_cpu(config: GenerationConfig, n: int, workers: int) -> tuple[float, float, int]:
+    """Wall and CPU seconds of this process for ``datagen run`` (store creation included), and its steps."""
     with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         store = prepare_output(config, Path(tmp) / "bench.zarr")
         summary = generate(config, store, n, workers=workers)
-        return time.perf_counter() - start, summary.steps
+        return time.perf_counter() - start, time.process_time() - cpu, summary.steps
 
 
 def time_raw_limit(config: GenerationConfig, steps: int) -> float:
     """Seconds for ``steps`` physics steps plus one frame per stored camera per step."""
+    return time_raw_limit_cpu(config, steps)[0]
+
+
+def time_raw_limit_cpu(config: GenerationConfig, steps: int) -> tuple[float, float]:
+    """Wall and CPU seconds for ``steps`` physics steps plus one frame per stored camera per step."""
     env = get_task(config.task).make_env(obs_type="state", **config.env_kwargs)
     base = env.unwrapped
     model, data = base.model, base.data
@@ -51,17 +64,17 @@ def time_raw_limit(config: GenerationConfig, steps: int) -> float:
     renderers = {cam: mujoco.Renderer(model, height, width) for cam in config.cameras}
     env.reset(seed=config.base_seed)
     ctrl = data.ctrl.copy()
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         data.ctrl[:] = ctrl
         mujoco.mj_step(model, data, nstep=base.n_substeps)
         for cam, renderer in renderers.items():
             renderer.update_scene(data, camera=cam)
             renderer.render()
-    elapsed = time.perf_counter() - start
+    elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
     for renderer in renderers.values():
         renderer.close()
-    return elapsed
+    return elapsed, cpu
 
 
 def main() -> None:
@@ -81,17 +94,24 @@ def main() -> None:
     # One-time GL start-up is charged to neither side; then, since the machine is shared,
     # alternate the two measurements and take medians of each.
     time_raw_limit(config, 1)
-    factory_runs, raw_runs = [], []
+    factory_runs, raw_runs, factory_cpu, raw_cpu = [], [], [], []
     for _ in range(args.rounds):
-        factory_s, steps = time_factory(config, args.n, args.workers)
+        factory_s, cpu_s, steps = time_factory_cpu(config, args.n, args.workers)
         factory_runs.append(factory_s)
-        raw_runs.append(time_raw_limit(config, steps))
+        factory_cpu.append(cpu_s)
+        raw_s, cpu_s = time_raw_limit_cpu(config, steps)
+        raw_runs.append(raw_s)
+        raw_cpu.append(cpu_s)
     factory_s, raw_s = statistics.median(factory_runs), statistics.median(raw_runs)
     print(f"task {spec.name}: {args.n} episodes, {steps} steps, cameras {list(config.cameras) or 'none'}, "
           f"workers {args.workers}, {args.rounds} rounds")
     print(f"datagen run : {factory_s:8.2f} s   {60 * args.n / factory_s:8.1f} episodes/min")
     print(f"raw limit   : {raw_s:8.2f} s   {60 * args.n / raw_s:8.1f} episodes/min  (physics + frames only)")
-    print(f"ratio (raw / factory) = {raw_s / factory_s:.3f}   target >= 0.85")
+    print(f"ratio (raw / factory) = {raw_s / factory_s:.3f}   target >= 0.85   "
+          f"(per round: {', '.join(f'{r / f:.3f}' for r, f in zip(raw_runs, factory_runs))})")
+    if args.workers == 1:  # worker processes' CPU is not this process's
+        print(f"CPU ratio             = {statistics.median(raw_cpu) / statistics.median(factory_cpu):.3f}   "
+              f"(CPU s: factory {statistics.median(factory_cpu):.2f}, raw {statistics.median(raw_cpu):.2f})")
 
 
 if __name__ == "__main__":

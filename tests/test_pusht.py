@@ -215,3 +215,60 @@ def test_expert_noise_varies_demos_and_is_seeded() -> None:
     noisy = actions(0.5, 0)
     np.testing.assert_array_equal(actions(0.5, 0), noisy)  # noise comes from the expert's seed only
     assert not np.array_equal(noisy, clean)
+
+
+def _dijkstra_with_goal(start: np.ndarray, goal: np.ndarray, expert: PushTExpert, node_ok: np.ndarray,
+                        goal_ok: np.ndarray) -> tuple[float, list[np.ndarray]]:
+    """The plain planner the path tree replaces: one Dijkstra over [start, goal, nodes] per goal."""
+    from envs.pusht_geometry import segment_t_distance
+    from experts.pusht import AGENT_RADIUS_PX, CLEARANCE_PX
+
+    points = np.vstack([start, goal, expert._nodes])
+    n = len(points)
+    clearance = AGENT_RADIUS_PX + CLEARANCE_PX
+    legal = np.zeros((n, n), dtype=bool)
+    legal[2:, 2:] = expert._edge_ok & node_ok[:, None] & node_ok[None]
+    for row, end in enumerate((start, goal)):
+        ok = segment_t_distance(np.repeat(end[None], n, axis=0), points) >= clearance
+        ok[2:] &= node_ok
+        legal[row] |= ok
+        legal[:, row] |= ok
+    np.fill_diagonal(legal, False)
+    assert np.array_equal(legal[1, 2:], goal_ok & node_ok)  # the expert's precomputed staging links
+    cost = np.where(legal, np.linalg.norm(points[:, None] - points[None], axis=2), np.inf)
+    dist, prev, done = np.full(n, np.inf), np.full(n, -1), np.zeros(n, dtype=bool)
+    dist[0] = 0.0
+    while True:
+        u = int(np.argmin(np.where(done, np.inf, dist)))
+        if not np.isfinite(dist[u]) or u == 1 or done[u]:
+            break
+        done[u] = True
+        better = dist[u] + cost[u] < dist
+        dist[better], prev[better] = dist[u] + cost[u][better], u
+    if not np.isfinite(dist[1]):
+        return np.inf, []
+    path, u = [], 1
+    while u != 0:
+        path.append(points[u])
+        u = prev[u]
+    return float(dist[1]), path[::-1]
+
+
+def test_path_tree_finds_the_paths_of_one_dijkstra_per_goal() -> None:
+    # The expert plans every candidate on one tree from the pusher; the paths (lengths to the bit,
+    # waypoints) must be those of a search per candidate, or the recorded demos would change.
+    from experts.pusht import PathTree
+
+    expert = PushTExpert()
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        start = rng.uniform(-120, 160, size=2)
+        node_ok = rng.random(len(expert._nodes)) > 0.15
+        tree = PathTree(start, expert._nodes, node_ok, expert._edge_ok)
+        candidates = rng.choice(len(expert._staging), size=8, replace=False)
+        paths = tree.paths_to(expert._staging[candidates], expert._staging_ok[candidates])
+        for c, (length, path) in zip(candidates, paths):
+            want_length, want_path = _dijkstra_with_goal(start, expert._staging[c], expert, node_ok,
+                                                         expert._staging_ok[c])
+            assert length == want_length
+            assert len(path) == len(want_path) and all(np.array_equal(a, b) for a, b in zip(path, want_path))
