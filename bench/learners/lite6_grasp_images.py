@@ -87,9 +87,10 @@ class GraspNet(nn.Module):
     """Per-camera encoders -> cube-pose head; [image features, pose estimate, joints] -> action chunk."""
 
     def __init__(self, height: int, width: int, agent_in: int, chunk: int, hidden: int = 256,
-                 width_c: int = 16, keypoints: int = 16, n_cameras: int = 2, pose_joints: bool = True) -> None:
+                 width_c: int = 16, keypoints: int = 16, n_cameras: int = 2, pose_joints: bool = True,
+                 detach_pose: bool = False) -> None:
         super().__init__()
-        self.pose_joints = pose_joints
+        self.pose_joints, self.detach_pose = pose_joints, detach_pose
         self.encoders = nn.ModuleList(CameraEncoder(height, width, width_c, keypoints) for _ in range(n_cameras))
         feat = sum(e.dim for e in self.encoders)
         # The pose head sees the joints too: the wrist camera shows the cube relative to the gripper,
@@ -100,7 +101,9 @@ class GraspNet(nn.Module):
     def forward(self, images: list[torch.Tensor], agent: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         feat = torch.cat([enc(img) for enc, img in zip(self.encoders, images)], 1)
         pose = self.pose_head(torch.cat([feat, agent], 1) if self.pose_joints else feat)
-        return self.policy(torch.cat([feat, pose, agent], 1)), pose
+        # detach_pose: the chunk loss cannot reshape the pose estimate into a copy of the arm's motion
+        policy_pose = pose.detach() if self.detach_pose else pose
+        return self.policy(torch.cat([feat, policy_pose, agent], 1)), pose
 
 
 def to_tensor(frames: np.ndarray) -> torch.Tensor:
@@ -114,15 +117,15 @@ def split_rows(ds) -> np.ndarray:
     return np.concatenate([np.arange(s.start, s.stop) for s in slices])
 
 
-def load_split(path: str, cfg: Config, split: str, cameras: tuple[str, ...]) -> dict[str, Any]:
-    """Windows (agent_pos + env state, relative action chunks) and the matching frames of a split."""
+def load_split(path: str, cfg: Config, split: str, cameras: tuple[str, ...], agent_steps: int = 2) -> dict[str, Any]:
+    """Windows (the last ``agent_steps`` agent_pos + env state, relative action chunks) and the split's frames."""
     obs, act, ds = load_windows(path, cfg, split)
     if not len(obs):
         return {"n": 0}
     rows = split_rows(ds)
     assert len(rows) == len(obs), "one window per step"
     frames = {cam: np.asarray(ds.store.array(f"observation.images.{cam}")[: ds.store.n_steps])[rows] for cam in cameras}
-    return {"n": len(obs), "agent": obs[:, :, :AGENT_DIM].reshape(len(obs), -1),
+    return {"n": len(obs), "agent": obs[:, -agent_steps:, :AGENT_DIM].reshape(len(obs), -1),
             "pose": cube_pose_target(obs[:, -1, AGENT_DIM:]), "act": to_relative(obs, act, N_JOINTS),
             "frames": frames, "episodes": len(ds.episodes)}
 
@@ -134,8 +137,8 @@ def train(args: argparse.Namespace) -> None:
                  seed=args.seed, episodes=args.episodes,
                  obs_keys=["observation.state", "observation.environment_state"])
     t0 = time.time()
-    tr = load_split(args.data, cfg, "train", CAMERAS)
-    va = load_split(args.data, cfg, "val", CAMERAS) if args.val_ratio > 0 else {"n": 0}
+    tr = load_split(args.data, cfg, "train", CAMERAS, args.agent_steps)
+    va = load_split(args.data, cfg, "val", CAMERAS, args.agent_steps) if args.val_ratio > 0 else {"n": 0}
     h, w = tr["frames"][CAMERAS[0]].shape[1:3]
     agent_n = Normaliser(tr["agent"].min(0), tr["agent"].max(0))
     pose_n = Normaliser(tr["pose"].min(0), tr["pose"].max(0))
@@ -154,7 +157,7 @@ def train(args: argparse.Namespace) -> None:
 
     chunk = args.horizon * tr["act"].shape[-1]
     model = GraspNet(h, w, tr["agent"].shape[1], chunk, args.hidden, args.width, args.keypoints, len(CAMERAS),
-                     not args.pose_images_only)
+                     not args.pose_images_only, args.detach_pose)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     rng = np.random.default_rng(args.seed)
     gen = torch.Generator().manual_seed(args.seed)
@@ -206,7 +209,8 @@ def train(args: argparse.Namespace) -> None:
                 "agent_norm": agent_n.state(), "act_norm": act_n.state(), "pose_norm": pose_n.state(),
                 "horizon": args.horizon, "n_action_steps": args.n_action_steps, "act_dim": int(tr["act"].shape[-1]),
                 "agent_in": int(tr["agent"].shape[1]), "hidden": args.hidden, "width": args.width,
-                "keypoints": args.keypoints, "pose_joints": not args.pose_images_only, "steps_done": step, "train_seconds": train_s,
+                "keypoints": args.keypoints, "pose_joints": not args.pose_images_only, "detach_pose": args.detach_pose,
+                "agent_steps": args.agent_steps, "steps_done": step, "train_seconds": train_s,
                 "n_train_episodes": tr["episodes"], "n_windows": tr["n"], "args": vars(args)}, args.out)
     print(f"training time {train_s:.0f} s ({train_s / 60:.1f} min, {step} steps) on {args.threads} thread(s); dataset "
           f"{tr['episodes']} train episodes, {tr['n']} windows; checkpoint {args.out}", flush=True)
@@ -221,7 +225,9 @@ class ImageChunkPolicy:
         self.cameras, self.image_size = tuple(ck["cameras"]), tuple(ck["image_size"])
         self.horizon, self.act_dim = ck["horizon"], ck["act_dim"]
         self.model = GraspNet(*self.image_size, ck["agent_in"], self.horizon * self.act_dim, ck["hidden"],
-                              ck["width"], ck["keypoints"], len(self.cameras), ck.get("pose_joints", False))
+                              ck["width"], ck["keypoints"], len(self.cameras), ck.get("pose_joints", False),
+                              ck.get("detach_pose", False))
+        self.agent_steps = ck.get("agent_steps", 2)
         self.model.load_state_dict(ck["state_dict"])
         self.model.eval()
         self.agent_n = Normaliser.from_state(ck["agent_norm"])
@@ -230,7 +236,7 @@ class ImageChunkPolicy:
         self.reset(None)
 
     def reset(self, env: Any, seed: int | None = None) -> None:  # the env is not read
-        self.history: collections.deque = collections.deque(maxlen=2)
+        self.history: collections.deque = collections.deque(maxlen=getattr(self, "agent_steps", 2))
         self.queue: collections.deque = collections.deque()
 
     @torch.no_grad()
@@ -248,7 +254,7 @@ class ImageChunkPolicy:
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         frame = np.asarray(obs["agent_pos"], np.float32)
         if not self.history:
-            self.history.extend([frame, frame])  # as SequenceDataset pads the episode start
+            self.history.extend([frame] * self.history.maxlen)  # as SequenceDataset pads the episode start
         else:
             self.history.append(frame)
         if not self.queue:
@@ -280,6 +286,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--width", type=int, default=16, help="CNN channels")
     p.add_argument("--keypoints", type=int, default=16, help="soft-argmax keypoints per camera")
     p.add_argument("--shift", type=int, default=2)
+    p.add_argument("--agent-steps", type=int, default=2, choices=[1, 2],
+                   help="how many agent_pos frames go in (1: no joint velocity to copy the demo's motion from)")
+    p.add_argument("--detach-pose", action="store_true", help="no chunk-loss gradient into the cube-pose head")
     p.add_argument("--pose-images-only", action="store_true",
                    help="the cube-pose head sees the image features only (the first run), not the joints too")
     p.add_argument("--aux-weight", type=float, default=1.0)
