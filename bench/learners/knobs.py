@@ -7,7 +7,7 @@ per row goes to ``data/knobs/results.jsonl``; ``table`` prints the rows as a mar
 
     python bench/learners/knobs.py run --rows l6_k10,l6_k50,l6_k100,l6_k200,l6_n002,l6_n005
     python bench/learners/knobs.py run --rows tc100
-    python bench/learners/knobs.py run --rows tc_full,tc_full_n002 --steps 15000
+    python bench/learners/knobs.py run --rows tc_full,tc_full_n002,tc78_n002 --steps 15000
     python bench/learners/knobs.py run --rows peg_prof_k10,peg_prof_k50,peg_prof_k100,peg_prof_k200 --steps 3000
     python bench/learners/knobs.py run --rows peg_cnn_k10,peg_cnn_k50,peg_cnn_k100,peg_cnn_k200 --steps 6000
     python bench/learners/knobs.py run --rows l6_k100,l6_n002,l6_n005 --seed 1 --suffix _s1
@@ -53,6 +53,8 @@ ROWS = {
                     episodes=0, eval_workers=2),
     "tc_full_n002": dict(TC, store="data/tcA/tc100_full_n002.zarr", n=100,
                          gen=["--record-until", "max-steps", "--noise", "0.02", "--workers", "2"], episodes=0, eval_workers=2),
+    "tc78_n002": dict(TC, store="data/tcA/tc78_n002_succ.zarr", n=78, gen=["--noise", "0.02", "--workers", "2"],
+                      episodes=0, eval_workers=2),
 }
 for k in (10, 50, 100, 200):
     ROWS[f"peg_prof_k{k}"] = dict(PEG, train=PEG_PROFILE, episodes=k)
