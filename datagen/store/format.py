@@ -54,7 +54,7 @@ from datagen.store import durable, layout, remote
 from datagen.store.append import EpisodeAppender
 from datagen.store.layout import (DEPTH_PREFIX, IMAGE_CODECS, IMAGE_PREFIX, IMAGE_PREFIXES, META_FIELDS, SCHEMA,
                                   RepairReport, committed_prefix, compressor, depth_key, image_key, is_frame_key,
-                                  trim)
+                                  is_store, trim)
 
 __all__ = ["CHUNK_BYTES", "DEPTH_PREFIX", "IMAGE_CODECS", "IMAGE_PREFIX", "IMAGE_PREFIXES", "META_FIELDS", "SCHEMA",
            "EpisodeAppender", "EpisodeStore", "RepairReport", "chunk_rows", "committed_prefix", "depth_key",
@@ -67,16 +67,6 @@ def chunk_rows(row_shape: tuple[int, ...], itemsize: int) -> int:
     """Rows per time-only chunk so that one chunk holds about ``CHUNK_BYTES``."""
     row_bytes = itemsize * int(np.prod(row_shape, dtype=np.int64))
     return int(max(1, min(CHUNK_BYTES // max(row_bytes, 1), 8192)))
-
-
-def is_store(path: Path | str) -> bool:
-    """Whether ``path`` (or a store URL) looks like a mujoco-datagen store (has our schema attribute)."""
-    try:
-        path = remote.location(path)
-        where = remote.zarr_store(path, read_only=True) if remote.is_url(path) else str(path)
-        return zarr.open_group(where, mode="r").attrs.get("schema") == SCHEMA
-    except Exception:  # any unreadable path is simply not a store
-        return False
 
 
 class EpisodeStore:

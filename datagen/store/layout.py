@@ -14,6 +14,7 @@ import numpy as np
 import zarr
 
 from datagen.errors import StoreError
+from datagen.store import remote
 
 SCHEMA = "mujoco-datagen/1"
 META_FIELDS = {"seed": np.int64, "success": np.bool_, "return": np.float32, "attempt": np.int64}
@@ -25,6 +26,16 @@ IMAGE_PREFIXES = (IMAGE_PREFIX, DEPTH_PREFIX)
 #: lz4 is the default because writing must keep up with rendering (factory efficiency
 #: 0.85 vs 0.80 of the raw limit on the peg stage); zstd trades write time for disk.
 IMAGE_CODECS = ("lz4", "zstd")
+
+
+def is_store(path: Path | str) -> bool:
+    """Whether ``path`` (or a store URL) looks like a mujoco-datagen store (has our schema attribute)."""
+    try:
+        path = remote.location(path)
+        where = remote.zarr_store(path, read_only=True) if remote.is_url(path) else str(path)
+        return zarr.open_group(where, mode="r").attrs.get("schema") == SCHEMA
+    except Exception:  # any unreadable path is simply not a store
+        return False
 
 
 def image_key(camera: str) -> str:
