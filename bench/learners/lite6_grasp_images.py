@@ -41,7 +41,7 @@ from torch import nn
 from torch.nn import functional as F
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from peg_stage_tool_cnn import augment, conv_bn  # noqa: E402
+from peg_stage_tool_cnn import augment, budget_progress, conv_bn, set_warmup_cosine_lr  # noqa: E402
 from state_chunks import Config, Normaliser, load_windows, mlp, to_relative  # noqa: E402
 
 CAMERAS = ("side", "wrist")
@@ -180,15 +180,11 @@ def train(args: argparse.Namespace) -> None:
     t1 = time.time()
     step, loss_sum, k = 0, 0.0, 0
     while True:
-        # Warm-up then cosine decay over the larger of steps done and wall time used: the shared machine's
-        # load varies, and the wall-time budget keeps a run inside its slot.
-        progress = max(step / args.steps, (time.time() - t1) / args.time_budget if args.time_budget > 0 else 0.0)
+        progress = budget_progress(step, args.steps, time.time() - t1, args.time_budget)
         if progress >= 1.0:
             break
         step += 1
-        lr = args.lr * min(1.0, progress / 0.05 + 0.02) * 0.5 * (1 + np.cos(np.pi * progress))
-        for g in opt.param_groups:
-            g["lr"] = lr
+        lr = set_warmup_cosine_lr(opt, args.lr, progress)
         rows = rng.choice(tr["n"], args.batch, replace=False)
         imgs, agent, y, pose = tensors(tr, rows)
         imgs = [augment(x, 1, args.shift, gen) for x in imgs]

@@ -193,6 +193,20 @@ def evaluate_split(model: ToolNet, data: dict, rows: np.ndarray, history: int) -
 
 
 # --------------------------------------------------------------------------- training
+def budget_progress(step: int, steps: int, elapsed_s: float, time_budget_s: float) -> float:
+    """Training progress in [0, 1]: the larger of steps done and wall time used. The machine is
+    shared: the wall-time budget keeps a run inside its slot whatever the load."""
+    return max(step / steps, elapsed_s / time_budget_s if time_budget_s > 0 else 0.0)
+
+
+def set_warmup_cosine_lr(opt: torch.optim.Optimizer, base_lr: float, progress: float) -> float:
+    """Linear warm-up over the first 5 % of progress, then cosine decay to 0; returns the rate set."""
+    lr = base_lr * min(1.0, progress / 0.05 + 0.02) * 0.5 * (1 + np.cos(np.pi * progress))
+    for g in opt.param_groups:
+        g["lr"] = lr
+    return lr
+
+
 def train(args: argparse.Namespace) -> None:
     torch.set_num_threads(args.threads)  # 1 on a loaded machine: see README (2 threads stall 30x there)
     torch.manual_seed(args.seed)
@@ -232,15 +246,11 @@ def train(args: argparse.Namespace) -> None:
     k = 0
     step = 0
     while True:
-        # Warm-up then cosine decay over progress = the larger of steps done and wall time used (the
-        # machine is shared: the wall-time budget keeps the run inside its slot whatever the load).
-        progress = max(step / steps, (time.time() - t_train) / args.time_budget if args.time_budget > 0 else 0.0)
+        progress = budget_progress(step, steps, time.time() - t_train, args.time_budget)
         if progress >= 1.0:
             break
         step += 1
-        lr = args.lr * min(1.0, progress / 0.05 + 0.02) * 0.5 * (1 + np.cos(np.pi * progress))
-        for g in opt.param_groups:
-            g["lr"] = lr
+        lr = set_warmup_cosine_lr(opt, args.lr, progress)
         rows = rng.choice(train_rows, args.batch, replace=False)
         x = augment(batch_tensor(data["images"], rows, data["ep_start"], args.history), args.history, args.shift, gen)
         logits, aux_pred = model(x)
