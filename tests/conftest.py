@@ -35,3 +35,25 @@ def tree_digest(path: Path, skip: tuple[str, ...] = ()) -> dict[str, str]:
 def cli():
     """The ``run_cli`` helper as a fixture."""
     return run_cli
+
+
+class MemorySink:
+    """A stand-in for the live viewer (its sink protocol): keeps every recording in memory."""
+
+    def __init__(self) -> None:
+        self.recordings: list = []
+
+    def __enter__(self) -> "MemorySink":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+    def attach(self, rec) -> None:
+        self.recordings.append(rec.memory_recording())
+
+    def detach(self, rec) -> None:
+        rec.flush()
+
+    def finish(self) -> None:
+        pass

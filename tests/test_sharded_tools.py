@@ -12,35 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli, tree_digest
+from conftest import MemorySink, run_cli, tree_digest
 
 pytest.importorskip("ray")
 pytestmark = pytest.mark.slow  # two Ray runs and three exports: about 50 s on a loaded 2-core machine
 
 RUN = ("run", "-t", "peg_stage", "--image-size", "48x64", "--cameras", "front", "--seed", "5")
 N = 4
-
-
-class MemorySink:
-    """A stand-in for the live viewer (the viewer's sink protocol): keeps recordings in memory."""
-
-    def __init__(self) -> None:
-        self.recordings: list = []
-
-    def __enter__(self) -> "MemorySink":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        pass
-
-    def attach(self, rec) -> None:
-        self.recordings.append(rec.memory_recording())
-
-    def detach(self, rec) -> None:
-        rec.flush()
-
-    def finish(self) -> None:
-        pass
 
 
 @pytest.fixture(scope="module")

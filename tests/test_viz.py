@@ -12,7 +12,7 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from conftest import run_cli
+from conftest import MemorySink, run_cli
 from datagen.viz import scene as viz_scene
 from datagen.viz import viewer as viz
 from datagen.store.format import EpisodeStore
@@ -203,28 +203,6 @@ def test_user_errors_are_one_line(store, tmp_path, args, needle):
     assert result.returncode == 2, result.stderr
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and needle in lines[0], result.stderr
-
-
-class MemorySink:
-    """A stand-in for the live viewer: keeps every recording in memory."""
-
-    def __init__(self) -> None:
-        self.recordings: list = []
-
-    def __enter__(self) -> "MemorySink":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        pass
-
-    def attach(self, rec) -> None:
-        self.recordings.append(rec.memory_recording())
-
-    def detach(self, rec) -> None:
-        rec.flush()
-
-    def finish(self) -> None:
-        pass
 
 
 def test_follow_logs_episodes_committed_while_it_runs(tmp_path):
