@@ -207,6 +207,13 @@ def set_warmup_cosine_lr(opt: torch.optim.Optimizer, base_lr: float, progress: f
     return lr
 
 
+def class_weights(labels: np.ndarray, power: float) -> tuple[np.ndarray, torch.Tensor]:
+    """Per-axis label counts (+1) and weights (1 / freq) ** power, normalised to mean 1 per axis."""
+    counts = np.stack([np.bincount(labels[:, ax], minlength=3) for ax in range(3)]) + 1.0
+    weights = torch.tensor((counts.sum(1, keepdims=True) / counts) ** power, dtype=torch.float32)
+    return counts, weights / weights.mean(1, keepdim=True)
+
+
 def train(args: argparse.Namespace) -> None:
     torch.set_num_threads(args.threads)  # 1 on a loaded machine: see README (2 threads stall 30x there)
     torch.manual_seed(args.seed)
@@ -224,9 +231,7 @@ def train(args: argparse.Namespace) -> None:
           f"loaded in {time.time() - t0:.1f} s", flush=True)
     labels = torch.from_numpy(data["labels"])
     aux = torch.from_numpy(data["aux"])
-    counts = np.stack([np.bincount(data["labels"][train_rows, ax], minlength=3) for ax in range(3)]) + 1.0
-    class_w = torch.tensor((counts.sum(1, keepdims=True) / counts) ** args.weight_power, dtype=torch.float32)
-    class_w = class_w / class_w.mean(1, keepdim=True)
+    counts, class_w = class_weights(data["labels"][train_rows], args.weight_power)
     print("label counts (x, y, z) x (-1, 0, +1):", counts.astype(int).tolist(),
           "class weights:", np.round(class_w.numpy(), 2).tolist(), flush=True)
 
@@ -302,9 +307,7 @@ def train_profile(args: argparse.Namespace) -> None:
     hist = lambda rows: np.maximum(rows[:, None] + np.arange(-args.history + 1, 1)[None], data["ep_start"][rows][:, None])
     X = torch.from_numpy(feats)
     labels, aux = torch.from_numpy(data["labels"]), torch.from_numpy(data["aux"])
-    counts = np.stack([np.bincount(data["labels"][train_rows, ax], minlength=3) for ax in range(3)]) + 1.0
-    class_w = torch.tensor((counts.sum(1, keepdims=True) / counts) ** args.weight_power, dtype=torch.float32)
-    class_w = class_w / class_w.mean(1, keepdim=True)
+    counts, class_w = class_weights(data["labels"][train_rows], args.weight_power)
     model = ProfileNet(args.history, h, w, args.hidden)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     rng = np.random.default_rng(args.seed)
