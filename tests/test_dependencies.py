@@ -34,6 +34,8 @@ BENCH_EXTRAS = ("learn",)
 #: The dev extra's own tools: run by the developer, imported by no module of ours (moto: the local
 #: S3 server the store-URL tests start).
 DEV_TOOLS = {"pytest", "pytest-xdist", "moto"}
+#: Extras whose requirements the dev extra repeats, so that the tests of their features run.
+DEV_EXTRAS = ("viz", "video", "export", "act", "s3")
 #: Modules that exist to serve one extra and may import it at their top (path pattern -> extra);
 #: they are imported only on demand, behind an error naming the extra.
 EXTRA_MODULES = {"datagen/viz/*.py": "viz", "envs/act_sim.py": "act", "datagen/tools/export/[!_]*.py": "export"}
@@ -149,11 +151,15 @@ def test_extras_are_imported_at_module_top_only_by_their_own_modules(declared, p
     assert not wrong, "import these inside the function that needs them:\n" + "\n".join(wrong)
 
 
+def test_the_dev_extra_spells_out_the_extras_it_tests() -> None:
+    """dev copies these extras' requirements (old pip cannot resolve ``mujoco-datagen[...]`` in dev)."""
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    missing = sorted(r for e in DEV_EXTRAS for r in extras[e] if r not in extras["dev"])
+    assert not missing, f"the dev extra lacks these requirements of {DEV_EXTRAS}: {missing}"
+
+
 def test_the_dev_extra_installs_everything_the_tests_import(declared) -> None:
-    dev = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]["dev"]
-    included = {e.strip() for r in dev if requirement_name(r) == "mujoco-datagen"
-                for e in re.search(r"\[(.*)\]", r).group(1).split(",")}
-    installed = declared["core"] | declared["dev"] | set().union(*(declared[e] for e in included))
+    installed = declared["core"] | declared["dev"]
     local = set(PACKAGES) | {p.stem for p in (REPO / "tests").glob("*.py")} | {p.stem for p in (REPO / "bench").glob("*.py")}
     missing = sorted({f"{i.module} ({i.path})" for i in third_party_imports(pytest_files(), local)
                       if not distributions(i.module) & installed})
