@@ -35,7 +35,7 @@ BENCH_EXTRAS = ("learn",)
 #: S3 server the store-URL tests start).
 DEV_TOOLS = {"pytest", "pytest-xdist", "moto"}
 #: Extras whose requirements the dev extra repeats, so that the tests of their features run.
-DEV_EXTRAS = ("viz", "video", "export", "act", "s3")
+DEV_EXTRAS = ("viz", "video", "export", "act", "s3", "ray")
 #: Modules that exist to serve one extra and may import it at their top (path pattern -> extra);
 #: they are imported only on demand, behind an error naming the extra.
 EXTRA_MODULES = {"datagen/viz/*.py": "viz", "envs/act_sim.py": "act", "datagen/tools/export/[!_]*.py": "export"}
