@@ -6,13 +6,19 @@ verification, no storage). Ratio = raw time / factory time (1.0 = no overhead; t
 The CPU ratio (process CPU seconds, every thread: rendering, compression, fsync waits excluded)
 is printed beside it: on a shared machine it moves far less with the load than wall time does.
 
-    python bench/bench_factory.py peg_stage 20 [--cameras front] [--image-size 480x640] [--workers 1]
+    python bench/bench_factory.py peg_stage 20 [--cameras front] [--image-size 480x640] [--workers 1] [--cli]
+
+``--cli`` times the whole command instead (``python -m datagen run`` in a subprocess: interpreter
+start, imports and GL start-up included; CPU from the child's rusage).
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,6 +28,7 @@ import mujoco
 from datagen.pipeline.config import GenerationConfig
 from datagen.cli import parse_cameras, parse_image_size
 from datagen.pipeline.factory import generate, prepare_output
+from datagen.store.format import EpisodeStore
 from envs.registry import get_task
 
 
@@ -48,6 +55,22 @@ def time_factory_cpu(config: GenerationConfig, n: int, workers: int) -> tuple[fl
         store = prepare_output(config, Path(tmp) / "bench.zarr")
         summary = generate(config, store, n, workers=workers)
         return time.perf_counter() - start, time.process_time() - cpu, summary.steps
+
+
+def time_cli_cpu(config: GenerationConfig, n: int, workers: int) -> tuple[float, float, int]:
+    """Wall and CPU seconds (the child's, every thread) of the whole ``datagen run`` command, and its steps."""
+    size = config.env_kwargs.get("image_size")
+    args = ["run", "--task", config.task, "--n", str(n), "--workers", str(workers), "--mode", config.env_kwargs["mode"],
+            "--cameras", ",".join(config.cameras) or "none", *(["--image-size", f"{size[0]}x{size[1]}"] if size else [])]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "bench.zarr"
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "datagen", *args, "--out", str(out)], check=True, stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+        return wall, cpu, EpisodeStore.open(out).n_steps
 
 
 def time_raw_limit(config: GenerationConfig, steps: int) -> float:
@@ -87,7 +110,9 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--mode", default="random")
     parser.add_argument("--rounds", type=int, default=2, help="alternate factory and raw runs; report the median")
+    parser.add_argument("--cli", action="store_true", help="time the whole datagen run command (a subprocess)")
     args = parser.parse_args()
+    time_factory_run = time_cli_cpu if args.cli else time_factory_cpu
 
     spec = get_task(args.task)
     config = make_config(args.task, args.cameras, args.image_size, args.mode)
@@ -96,7 +121,7 @@ def main() -> None:
     time_raw_limit(config, 1)
     factory_runs, raw_runs, factory_cpu, raw_cpu = [], [], [], []
     for _ in range(args.rounds):
-        factory_s, cpu_s, steps = time_factory_cpu(config, args.n, args.workers)
+        factory_s, cpu_s, steps = time_factory_run(config, args.n, args.workers)
         factory_runs.append(factory_s)
         factory_cpu.append(cpu_s)
         raw_s, cpu_s = time_raw_limit_cpu(config, steps)
@@ -104,12 +129,12 @@ def main() -> None:
         raw_cpu.append(cpu_s)
     factory_s, raw_s = statistics.median(factory_runs), statistics.median(raw_runs)
     print(f"task {spec.name}: {args.n} episodes, {steps} steps, cameras {list(config.cameras) or 'none'}, "
-          f"workers {args.workers}, {args.rounds} rounds")
+          f"workers {args.workers}, {args.rounds} rounds, {'whole CLI' if args.cli else 'in process'}")
     print(f"datagen run : {factory_s:8.2f} s   {60 * args.n / factory_s:8.1f} episodes/min")
     print(f"raw limit   : {raw_s:8.2f} s   {60 * args.n / raw_s:8.1f} episodes/min  (physics + frames only)")
     print(f"ratio (raw / factory) = {raw_s / factory_s:.3f}   target >= 0.85   "
           f"(per round: {', '.join(f'{r / f:.3f}' for r, f in zip(raw_runs, factory_runs))})")
-    if args.workers == 1:  # worker processes' CPU is not this process's
+    if args.workers == 1 or args.cli:  # in process, worker processes' CPU is not this process's
         print(f"CPU ratio             = {statistics.median(raw_cpu) / statistics.median(factory_cpu):.3f}   "
               f"(CPU s: factory {statistics.median(factory_cpu):.2f}, raw {statistics.median(raw_cpu):.2f})")
 
