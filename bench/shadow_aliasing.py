@@ -1,0 +1,93 @@
+"""Shadow stair-steps as a number: each camera's frames against a reference with an 8192 shadow map.
+
+    python bench/shadow_aliasing.py lite6_grasp [--cameras wrist,side] [--image-size 480x640]
+        [--surfaces table,floor] [--shadowsize 1024,2048] [--shadowscale 0.6,0.4] [--out-dir sheets]
+
+For one expert episode (seed 0) at its start / grasp / end states, every option is rendered twice:
+as asked, and with an 8192 map and the scene's own frustum (``shadowscale``) as the reference.
+On the pixels of the flat ``--surfaces`` (segmentation), where a shadow edge is the only thing
+that changes the colour, it prints the mean luma error and the share of pixels off by more
+than 8 grey levels: stair-steps show up there, and so does a shadow that a narrower frustum cut
+off. It also prints the frame time, so the trade-off is read from one run. With ``--out-dir``
+the grasp frames of every option are saved side by side (one row per option).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from pathlib import Path
+
+import numpy as np
+
+import envs  # noqa: F401  (before mujoco: picks the headless GL backend)
+from datagen.tools.image_audit import EpisodeRenderer, luma, run_episode
+
+REFERENCE_SHADOWSIZE = 8192
+#: A pixel this many grey levels off the reference counts as an aliased pixel.
+ERROR_LEVELS = 8
+
+
+def render_option(episode, size, cameras, shadowsize: int | None, shadowscale: float | None):
+    """Frames, frame times and flat-surface segmentation ids of ``episode`` under one shadow option."""
+    renderer = EpisodeRenderer(episode, image_size=size)
+    model = renderer.base.model
+    if shadowsize is not None:  # read when the GL context is made, i.e. on the first frame
+        model.vis.quality.shadowsize = shadowsize
+    if shadowscale is not None:
+        model.vis.map.shadowscale = shadowscale
+    steps = episode.key_steps()
+    frames = {(c, s): renderer.rgb(c, t) for c in cameras for s, t in steps.items()}
+    seg = {(c, s): renderer.segmentation(c, t) for c in cameras for s, t in steps.items()}
+    ms = {c: renderer.frame_ms(c) for c in cameras}
+    renderer.close()
+    return frames, seg, ms
+
+
+def main() -> None:
+    """Parse arguments, render every option and its reference, print one line per option and camera."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("task")
+    parser.add_argument("--cameras", default=None, help="comma-separated (default: every camera)")
+    parser.add_argument("--image-size", default=None, help="HxW (default: the task's)")
+    parser.add_argument("--surfaces", default="table,floor", help="flat geoms whose pixels are compared")
+    parser.add_argument("--shadowsize", default="scene", help="comma-separated map sizes, or 'scene'")
+    parser.add_argument("--shadowscale", default="scene", help="comma-separated frustum scales, or 'scene'")
+    parser.add_argument("--out-dir", type=Path, default=None)
+    args = parser.parse_args()
+
+    episode = run_episode(args.task, seed=0)
+    size = tuple(int(v) for v in args.image_size.split("x")) if args.image_size else None
+    probe = EpisodeRenderer(episode, image_size=size)
+    cameras = args.cameras.split(",") if args.cameras else list(probe.cameras)
+    model = probe.base.model
+    surfaces = [model.geom(name).id for name in args.surfaces.split(",")]
+    scene_size, scene_scale = int(model.vis.quality.shadowsize), float(model.vis.map.shadowscale)
+    probe.close()
+    parse = lambda text, kind: [None] if text == "scene" else [kind(v) for v in text.split(",")]  # noqa: E731
+    reference, seg, _ = render_option(episode, size, cameras, REFERENCE_SHADOWSIZE, None)
+
+    print(f"task {args.task}: scene shadowsize {scene_size}, shadowscale {scene_scale:.2f}; reference map "
+          f"{REFERENCE_SHADOWSIZE} at the scene's frustum; error on {args.surfaces} pixels, start/grasp/end")
+    rows = []
+    for shadowsize, shadowscale in itertools.product(parse(args.shadowsize, int), parse(args.shadowscale, float)):
+        frames, _, ms = render_option(episode, size, cameras, shadowsize, shadowscale)
+        label = f"shadowsize {shadowsize or scene_size:5d} shadowscale {shadowscale or scene_scale:.2f}"
+        for camera in cameras:
+            errors = [np.abs(luma(frames[key]) - luma(reference[key]))[np.isin(seg[key], surfaces)]
+                      for key in frames if key[0] == camera]
+            errors = np.concatenate(errors) if errors else np.zeros(1)
+            print(f"{label}  {camera:12s} {ms[camera]:6.1f} ms/frame   mean error {errors.mean():5.2f}   "
+                  f"pixels > {ERROR_LEVELS} levels {100 * (errors > ERROR_LEVELS).mean():5.2f} %")
+        rows.append(np.concatenate([frames[(c, "grasp")] for c in cameras], axis=1))
+    if args.out_dir is not None:
+        from PIL import Image
+
+        args.out_dir.mkdir(parents=True, exist_ok=True)
+        path = args.out_dir / f"shadow_aliasing_{args.task}.png"
+        Image.fromarray(np.concatenate(rows, axis=0)).save(path)
+        print(f"grasp frames, one row per option: {path}")
+
+
+if __name__ == "__main__":
+    main()
