@@ -54,6 +54,7 @@ MIN_STROKE_PX = 0.3
 MIN_GAIN = 0.05
 PUSH_LINE_TOL_PX = 6.0
 SWITCH_FACTOR = 1.5  # hysteresis: keep pushing unless another contact scores 1.5x better
+ROUND_MARGIN = 1e-9  # relative: a straight-line bound this close to the hysteresis gets the exact test
 WORKSPACE_MARGIN_PX = 1.0  # pusher targets stay inside [1, 511]
 #: Back-off moves tried when the pusher starts next to the T: 24 directions x 2..60 px, nearest first.
 _ESCAPE_ANGLES = np.linspace(0, 2 * np.pi, 24, endpoint=False)
@@ -265,13 +266,20 @@ class PushTExpert:
                 return batch[np.flatnonzero(ok)[0]]
         return None
 
-    def _select(self, state: PushTState, model: dict[str, np.ndarray]) -> tuple[int, float, list]:
-        """Best candidate by gain / (path + stroke + C0) x noise factor: (index, score, body-frame path)."""
+    def _rough_scores(self, state: PushTState, model: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Per candidate: the score with the straight line for the path (an upper bound, since no
+        path is shorter), and whether it is worth a path at all."""
         gain, stroke = model["gain"], model["stroke"]
         straight = np.linalg.norm(model["staging"] - state.agent_pos, axis=1)
         rough = gain / (straight + stroke + STROKE_COST_PX) * self._factor
         useful = (gain > MIN_GAIN) & (stroke > MIN_STROKE_PX)
         useful[self._banned] = False
+        return rough, useful
+
+    def _select(self, state: PushTState, model: dict[str, np.ndarray]) -> tuple[int, float, list]:
+        """Best candidate by gain / (path + stroke + C0) x noise factor: (index, score, body-frame path)."""
+        gain, stroke = model["gain"], model["stroke"]
+        rough, useful = self._rough_scores(state, model)
         best, best_score, best_path = -1, 0.0, []
         ranked = np.argsort(-np.where(useful, rough, -np.inf))[:TOP_K]
         ranked = ranked[useful[ranked]]  # argsort puts every useful candidate first
@@ -346,6 +354,12 @@ class PushTExpert:
         if stroke <= MIN_STROKE_PX or gain <= MIN_GAIN or off_line > PUSH_LINE_TOL_PX:
             return None
         keep = gain / (stroke + STROKE_COST_PX) * self._factor[i]  # no path: already there
+        # No candidate scores above its straight-line bound, so when no bound beats the hysteresis
+        # the paths (most of the expert's time) cannot change the decision and are skipped. The
+        # margin leaves rounding ties to the exact test below.
+        rough, useful = self._rough_scores(state, model)
+        if not np.any(useful & (rough * (1 - ROUND_MARGIN) > keep * SWITCH_FACTOR)):
+            return self._clip(contact + d * min(stroke, MAX_COMMAND_PX))
         _, best_score, _ = self._select(state, model)
         if keep * SWITCH_FACTOR < best_score:
             return None
