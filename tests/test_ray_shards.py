@@ -62,3 +62,16 @@ def test_two_node_ray_run_writes_shards_that_read_as_one_and_merge_byte_identica
     run_cli("merge", str(sharded), "--out", str(merged), check=True)
     assert tree_digest(merged, skip=("zarr.json",)) == tree_digest(local, skip=("zarr.json",))
     assert run_cli("repair", str(sharded)).returncode == 2  # a sharded dataset is read-only: one line, exit 2
+
+
+def test_a_run_without_ray_address_starts_its_own_cluster_beside_a_running_one(tmp_path, two_nodes):
+    """Ray's default would join the cluster already running here and then refuse num_cpus."""
+    from datagen.store.sharded import read_index
+
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    out = tmp_path / "own"
+    result = subprocess.run([sys.executable, "-m", "datagen", "run", "-t", "peg_stage", "--image-size", "48x64",
+                             "-n", "2", "--out", str(out), "--backend", "ray", "--workers", "1"],
+                            capture_output=True, text=True, env=env, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert len(read_index(out)["episodes"]) == 2

@@ -108,7 +108,10 @@ def _iter_ray(runner_class: type, runner_args: tuple, jobs: Iterator[int], worke
         if os.environ.get("RAY_ADDRESS"):
             ray.init(include_dashboard=False, log_to_driver=False)  # join the cluster; it owns the CPUs
         else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            # "local": a private cluster of `workers` CPUs for this run. Without it ray.init joins
+            # any cluster already running on this machine (`ray start`, another run) and refuses
+            # num_cpus; RAY_ADDRESS is how a run joins one on purpose.
+            ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
     actor_class = ray.remote(num_cpus=1)(runner_class)
     actors = [actor_class.remote(*runner_args) for _ in range(workers)]
     pending: collections.deque = collections.deque()
