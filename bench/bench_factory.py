@@ -1,10 +1,14 @@
 """Factory efficiency: ``datagen run`` against the raw limit, measured in one process run.
 
-The raw limit is what any data generator must do at least: the same number of physics steps
-and the same frames rendered with a bare ``mujoco.Renderer``, nothing else (no expert, no
-verification, no storage). Ratio = raw time / factory time (1.0 = no overhead; target >= 0.85).
-The CPU ratio (process CPU seconds, every thread: rendering, compression, fsync waits excluded)
-is printed beside it: on a shared machine it moves far less with the load than wall time does.
+The raw limit is what any data generator must do at least for the episodes the factory stored:
+the same physics (each stored episode's own actions, from its seed's initial state, through the
+task's physics step) and the same frames rendered with a bare ``mujoco.Renderer``, nothing else
+(no expert, no verification, no observations, no storage). Ratio = raw time / factory time
+(1.0 = no overhead; target >= 0.85). The older measure, which held the controls still (the same
+number of steps, but no contacts and an idle robot in every frame, so cheaper physics), is
+printed beside it. The CPU ratio (process CPU seconds, every thread: rendering, compression,
+fsync waits excluded) is printed too: on a shared machine it moves far less with the load than
+wall time does.
 
     python bench/bench_factory.py peg_stage 20 [--cameras front] [--image-size 480x640] [--workers 1] [--cli]
 
@@ -21,7 +25,10 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 import envs  # noqa: F401  (before mujoco: picks the headless GL backend)
 import mujoco
@@ -42,23 +49,44 @@ def make_config(task: str, cameras: str | None, image_size: str | None, mode: st
     return GenerationConfig(task=spec.name, env_kwargs=env_kwargs, cameras=parse_cameras(cameras, spec.default_cameras))
 
 
+@dataclass
+class FactoryRun:
+    """One timed ``datagen run``: wall and CPU seconds, and the (seed, actions) of each stored episode."""
+
+    wall: float
+    cpu: float
+    episodes: list[tuple[int, np.ndarray]]
+
+    @property
+    def steps(self) -> int:
+        return sum(len(actions) for _, actions in self.episodes)
+
+
+def stored_episodes(path: Path) -> list[tuple[int, np.ndarray]]:
+    """(seed, actions) of every episode of the store at ``path``."""
+    store = EpisodeStore.open(path)
+    actions, seeds = store.array("action")[:], store.episode_meta("seed")
+    return [(int(seeds[i]), actions[store.episode_slice(i)]) for i in range(store.n_episodes)]
+
+
 def time_factory(config: GenerationConfig, n: int, workers: int) -> tuple[float, int]:
     """Seconds for ``datagen run`` (store creation included) and the steps it stored."""
-    wall, _, steps = time_factory_cpu(config, n, workers)
-    return wall, steps
+    run = time_factory_cpu(config, n, workers)
+    return run.wall, run.steps
 
 
-def time_factory_cpu(config: GenerationConfig, n: int, workers: int) -> tuple[float, float, int]:
-    """Wall and CPU seconds of this process for ``datagen run`` (store creation included), and its steps."""
+def time_factory_cpu(config: GenerationConfig, n: int, workers: int) -> FactoryRun:
+    """``datagen run`` in this process (store creation included): CPU is this process's."""
     with tempfile.TemporaryDirectory() as tmp:
         start, cpu = time.perf_counter(), time.process_time()
         store = prepare_output(config, Path(tmp) / "bench.zarr")
-        summary = generate(config, store, n, workers=workers)
-        return time.perf_counter() - start, time.process_time() - cpu, summary.steps
+        generate(config, store, n, workers=workers)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        return FactoryRun(wall, cpu, stored_episodes(Path(tmp) / "bench.zarr"))
 
 
-def time_cli_cpu(config: GenerationConfig, n: int, workers: int) -> tuple[float, float, int]:
-    """Wall and CPU seconds (the child's, every thread) of the whole ``datagen run`` command, and its steps."""
+def time_cli_cpu(config: GenerationConfig, n: int, workers: int) -> FactoryRun:
+    """The whole ``datagen run`` command in a subprocess: CPU is the child's, every thread."""
     size = config.env_kwargs.get("image_size")
     args = ["run", "--task", config.task, "--n", str(n), "--workers", str(workers), "--mode", config.env_kwargs["mode"],
             "--cameras", ",".join(config.cameras) or "none", *(["--image-size", f"{size[0]}x{size[1]}"] if size else [])]
@@ -70,7 +98,32 @@ def time_cli_cpu(config: GenerationConfig, n: int, workers: int) -> tuple[float,
         wall = time.perf_counter() - start
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
-        return wall, cpu, EpisodeStore.open(out).n_steps
+        return FactoryRun(wall, cpu, stored_episodes(out))
+
+
+def time_raw_replay_cpu(config: GenerationConfig, episodes: list[tuple[int, np.ndarray]]) -> tuple[float, float]:
+    """Wall and CPU seconds for the stored episodes' own physics plus one frame per camera per step."""
+    env = get_task(config.task).make_env(obs_type="state", **config.env_kwargs)
+    base = env.unwrapped
+    height, width = base.image_size
+    renderers = {cam: mujoco.Renderer(base.model, height, width) for cam in config.cameras}
+    wall = cpu = 0.0
+    for seed, actions in episodes:
+        env.reset(seed=seed)  # the episode's initial state: not timed, as no generator can skip it
+        start, start_cpu = time.perf_counter(), time.process_time()
+        for action in actions:
+            # The task's own control mapping and physics step (PushT zeroes the block's velocity
+            # between substeps, as gym-pusht does), without observations or rewards.
+            base._apply_action(action)
+            base._simulate()
+            for cam, renderer in renderers.items():
+                renderer.update_scene(base.data, camera=cam)
+                renderer.render()
+        wall, cpu = wall + time.perf_counter() - start, cpu + time.process_time() - start_cpu
+    for renderer in renderers.values():
+        renderer.close()
+    env.close()
+    return wall, cpu
 
 
 def time_raw_limit(config: GenerationConfig, steps: int) -> float:
@@ -79,7 +132,8 @@ def time_raw_limit(config: GenerationConfig, steps: int) -> float:
 
 
 def time_raw_limit_cpu(config: GenerationConfig, steps: int) -> tuple[float, float]:
-    """Wall and CPU seconds for ``steps`` physics steps plus one frame per stored camera per step."""
+    """Wall and CPU seconds for ``steps`` physics steps with the controls held still plus one frame
+    per stored camera per step (the older raw limit)."""
     env = get_task(config.task).make_env(obs_type="state", **config.env_kwargs)
     base = env.unwrapped
     model, data = base.model, base.data
@@ -117,27 +171,26 @@ def main() -> None:
     spec = get_task(args.task)
     config = make_config(args.task, args.cameras, args.image_size, args.mode)
     # One-time GL start-up is charged to neither side; then, since the machine is shared,
-    # alternate the two measurements and take medians of each.
+    # alternate the measurements and take medians of each.
     time_raw_limit(config, 1)
-    factory_runs, raw_runs, factory_cpu, raw_cpu = [], [], [], []
+    factory, raw, still = [], [], []
     for _ in range(args.rounds):
-        factory_s, cpu_s, steps = time_factory_run(config, args.n, args.workers)
-        factory_runs.append(factory_s)
-        factory_cpu.append(cpu_s)
-        raw_s, cpu_s = time_raw_limit_cpu(config, steps)
-        raw_runs.append(raw_s)
-        raw_cpu.append(cpu_s)
-    factory_s, raw_s = statistics.median(factory_runs), statistics.median(raw_runs)
-    print(f"task {spec.name}: {args.n} episodes, {steps} steps, cameras {list(config.cameras) or 'none'}, "
+        run = time_factory_run(config, args.n, args.workers)
+        factory.append((run.wall, run.cpu))
+        raw.append(time_raw_replay_cpu(config, run.episodes))
+        still.append(time_raw_limit_cpu(config, run.steps))
+    median = lambda pairs, k: statistics.median(p[k] for p in pairs)  # noqa: E731
+    factory_s, raw_s, still_s = median(factory, 0), median(raw, 0), median(still, 0)
+    print(f"task {spec.name}: {args.n} episodes, {run.steps} steps, cameras {list(config.cameras) or 'none'}, "
           f"workers {args.workers}, {args.rounds} rounds, {'whole CLI' if args.cli else 'in process'}")
     print(f"datagen run : {factory_s:8.2f} s   {60 * args.n / factory_s:8.1f} episodes/min")
-    print(f"raw limit   : {raw_s:8.2f} s   {60 * args.n / raw_s:8.1f} episodes/min  (physics + frames only)")
+    print(f"raw limit   : {raw_s:8.2f} s   {60 * args.n / raw_s:8.1f} episodes/min  (the episodes' physics + frames only)")
     print(f"ratio (raw / factory) = {raw_s / factory_s:.3f}   target >= 0.85   "
-          f"(per round: {', '.join(f'{r / f:.3f}' for r, f in zip(raw_runs, factory_runs))})")
+          f"(per round: {', '.join(f'{r[0] / f[0]:.3f}' for r, f in zip(raw, factory))})")
+    print(f"  controls held still (older measure): raw {still_s:.2f} s, ratio {still_s / factory_s:.3f}")
     if args.workers == 1 or args.cli:  # in process, worker processes' CPU is not this process's
-        print(f"CPU ratio             = {statistics.median(raw_cpu) / statistics.median(factory_cpu):.3f}   "
-              f"(CPU s: factory {statistics.median(factory_cpu):.2f}, raw {statistics.median(raw_cpu):.2f})")
-
+        print(f"CPU ratio             = {median(raw, 1) / median(factory, 1):.3f}   "
+              f"(CPU s: factory {median(factory, 1):.2f}, raw {median(raw, 1):.2f}; held still {median(still, 1):.2f})")
 
 if __name__ == "__main__":
     main()

@@ -14,7 +14,7 @@ import statistics
 import time
 
 import envs  # noqa: F401  (before mujoco: picks the headless GL backend)
-from bench_factory import make_config, time_factory, time_raw_limit
+from bench_factory import make_config, time_factory_cpu, time_raw_limit, time_raw_replay_cpu
 from datagen.pipeline.config import recording_env
 from datagen.pipeline.rollout import run_expert
 from experts import make_expert
@@ -66,13 +66,13 @@ def main() -> None:
     time_raw_limit(config, 1)  # GL start-up charged to neither side
     factory_runs, raw_runs = [], []
     for _ in range(args.rounds):
-        factory_s, factory_steps = time_factory(config, args.factory_n, workers=1)
-        factory_runs.append(factory_s)
-        raw_runs.append(time_raw_limit(config, factory_steps))
+        run = time_factory_cpu(config, args.factory_n, workers=1)
+        factory_runs.append(run.wall)
+        raw_runs.append(time_raw_replay_cpu(config, run.episodes)[0])
     factory_s, raw_s = statistics.median(factory_runs), statistics.median(raw_runs)
     print(f"pusht {args.mode}: expert {expert_ms:.2f} ms/step (target <= 1.5), rest of rollout {rest_ms:.2f} ms/step "
           f"({steps} steps, {successes}/{args.episodes} succeeded)")
-    print(f"factory {factory_s:.2f} s vs raw limit {raw_s:.2f} s for {factory_steps} steps: "
+    print(f"factory {factory_s:.2f} s vs raw limit {raw_s:.2f} s for {run.steps} steps: "
           f"ratio (raw / factory) = {raw_s / factory_s:.3f}   target >= 0.5")
 
 
