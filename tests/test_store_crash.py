@@ -337,7 +337,9 @@ def test_kill_9_twenty_times(run_reference, tmp_path):
 def test_readers_during_a_run_see_only_committed_episodes(run_reference, tmp_path):
     """1000+ opens while `datagen run` writes: no error, no torn (zero) frame, only committed data."""
     path = tmp_path / "s.zarr"
-    writer = datagen(*RUN[:-1], "30", "-o", str(path))
+    # More episodes than the loop needs: it stops the run after 1000 opens, and on a loaded
+    # machine 30 episodes were over after 961 (CI).
+    writer = datagen(*RUN[:-1], "200", "-o", str(path))
     seen: dict[int, np.ndarray] = {}
     opens = errors = 0
     while opens < 1000 and writer.poll() is None:
