@@ -276,10 +276,12 @@ class PushTExpert:
         useful[self._banned] = False
         return rough, useful
 
-    def _select(self, state: PushTState, model: dict[str, np.ndarray]) -> tuple[int, float, list]:
-        """Best candidate by gain / (path + stroke + C0) x noise factor: (index, score, body-frame path)."""
+    def _select(self, state: PushTState, model: dict[str, np.ndarray],
+                rough_scores: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[int, float, list]:
+        """Best candidate by gain / (path + stroke + C0) x noise factor: (index, score, body-frame path).
+        ``rough_scores``: :meth:`_rough_scores` of this state when the caller has them already."""
         gain, stroke = model["gain"], model["stroke"]
-        rough, useful = self._rough_scores(state, model)
+        rough, useful = rough_scores if rough_scores is not None else self._rough_scores(state, model)
         best, best_score, best_path = -1, 0.0, []
         ranked = np.argsort(-np.where(useful, rough, -np.inf))[:TOP_K]
         ranked = ranked[useful[ranked]]  # argsort puts every useful candidate first
@@ -360,7 +362,7 @@ class PushTExpert:
         rough, useful = self._rough_scores(state, model)
         if not np.any(useful & (rough * (1 - ROUND_MARGIN) > keep * SWITCH_FACTOR)):
             return self._clip(contact + d * min(stroke, MAX_COMMAND_PX))
-        _, best_score, _ = self._select(state, model)
+        _, best_score, _ = self._select(state, model, (rough, useful))
         if keep * SWITCH_FACTOR < best_score:
             return None
         return self._clip(contact + d * min(stroke, MAX_COMMAND_PX))
