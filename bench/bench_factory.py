@@ -19,6 +19,7 @@ start, imports and GL start-up included; CPU from the child's rusage).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import resource
 import statistics
 import subprocess
@@ -27,7 +28,9 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
+import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (before mujoco: picks the headless GL backend)
@@ -101,28 +104,42 @@ def time_cli_cpu(config: GenerationConfig, n: int, workers: int) -> FactoryRun:
         return FactoryRun(wall, cpu, stored_episodes(out))
 
 
+@contextlib.contextmanager
+def bare_renderers(config: GenerationConfig) -> Iterator[tuple[gym.Env, dict[str, mujoco.Renderer]]]:
+    """The task's env (state only) and one bare ``mujoco.Renderer`` per stored camera."""
+    env = get_task(config.task).make_env(obs_type="state", **config.env_kwargs)
+    height, width = env.unwrapped.image_size
+    renderers = {cam: mujoco.Renderer(env.unwrapped.model, height, width) for cam in config.cameras}
+    try:
+        yield env, renderers
+    finally:
+        for renderer in renderers.values():
+            renderer.close()
+        env.close()
+
+
+def render_all(renderers: dict[str, mujoco.Renderer], data: mujoco.MjData) -> None:
+    """One frame of every camera of the current state."""
+    for cam, renderer in renderers.items():
+        renderer.update_scene(data, camera=cam)
+        renderer.render()
+
+
 def time_raw_replay_cpu(config: GenerationConfig, episodes: list[tuple[int, np.ndarray]]) -> tuple[float, float]:
     """Wall and CPU seconds for the stored episodes' own physics plus one frame per camera per step."""
-    env = get_task(config.task).make_env(obs_type="state", **config.env_kwargs)
-    base = env.unwrapped
-    height, width = base.image_size
-    renderers = {cam: mujoco.Renderer(base.model, height, width) for cam in config.cameras}
     wall = cpu = 0.0
-    for seed, actions in episodes:
-        env.reset(seed=seed)  # the episode's initial state: not timed, as no generator can skip it
-        start, start_cpu = time.perf_counter(), time.process_time()
-        for action in actions:
-            # The task's own control mapping and physics step (PushT zeroes the block's velocity
-            # between substeps, as gym-pusht does), without observations or rewards.
-            base._apply_action(action)
-            base._simulate()
-            for cam, renderer in renderers.items():
-                renderer.update_scene(base.data, camera=cam)
-                renderer.render()
-        wall, cpu = wall + time.perf_counter() - start, cpu + time.process_time() - start_cpu
-    for renderer in renderers.values():
-        renderer.close()
-    env.close()
+    with bare_renderers(config) as (env, renderers):
+        base = env.unwrapped
+        for seed, actions in episodes:
+            env.reset(seed=seed)  # the episode's initial state: not timed, as no generator can skip it
+            start, start_cpu = time.perf_counter(), time.process_time()
+            for action in actions:
+                # The task's own control mapping and physics step (PushT zeroes the block's velocity
+                # between substeps, as gym-pusht does), without observations or rewards.
+                base._apply_action(action)
+                base._simulate()
+                render_all(renderers, base.data)
+            wall, cpu = wall + time.perf_counter() - start, cpu + time.process_time() - start_cpu
     return wall, cpu
 
 
@@ -134,24 +151,16 @@ def time_raw_limit(config: GenerationConfig, steps: int) -> float:
 def time_raw_limit_cpu(config: GenerationConfig, steps: int) -> tuple[float, float]:
     """Wall and CPU seconds for ``steps`` physics steps with the controls held still plus one frame
     per stored camera per step (the older raw limit)."""
-    env = get_task(config.task).make_env(obs_type="state", **config.env_kwargs)
-    base = env.unwrapped
-    model, data = base.model, base.data
-    height, width = base.image_size
-    renderers = {cam: mujoco.Renderer(model, height, width) for cam in config.cameras}
-    env.reset(seed=config.base_seed)
-    ctrl = data.ctrl.copy()
-    start, cpu = time.perf_counter(), time.process_time()
-    for _ in range(steps):
-        data.ctrl[:] = ctrl
-        mujoco.mj_step(model, data, nstep=base.n_substeps)
-        for cam, renderer in renderers.items():
-            renderer.update_scene(data, camera=cam)
-            renderer.render()
-    elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
-    for renderer in renderers.values():
-        renderer.close()
-    return elapsed, cpu
+    with bare_renderers(config) as (env, renderers):
+        base = env.unwrapped
+        env.reset(seed=config.base_seed)
+        ctrl = base.data.ctrl.copy()
+        start, cpu = time.perf_counter(), time.process_time()
+        for _ in range(steps):
+            base.data.ctrl[:] = ctrl
+            mujoco.mj_step(base.model, base.data, nstep=base.n_substeps)
+            render_all(renderers, base.data)
+        return time.perf_counter() - start, time.process_time() - cpu
 
 
 def main() -> None:
