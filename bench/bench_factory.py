@@ -10,10 +10,12 @@ printed beside it. The CPU ratio (process CPU seconds, every thread: rendering, 
 fsync waits excluded) is printed too: on a shared machine it moves far less with the load than
 wall time does.
 
-    python bench/bench_factory.py peg_stage 20 [--cameras front] [--image-size 480x640] [--workers 1] [--cli]
+    python bench/bench_factory.py peg_stage 20 [--cameras front] [--image-size 480x640] [--workers 1] [--cli] [--no-pipeline]
 
 ``--cli`` times the whole command instead (``python -m datagen run`` in a subprocess: interpreter
-start, imports and GL start-up included; CPU from the child's rusage).
+start, imports and GL start-up included; CPU from the child's rusage, its expert process's too).
+``--no-pipeline`` runs the expert in the rendering process (as before pipelining, or on one core).
+In process, the CPU ratio leaves out a pipelined run's expert process (it is not this process).
 """
 
 from __future__ import annotations
@@ -72,26 +74,27 @@ def stored_episodes(path: Path) -> list[tuple[int, np.ndarray]]:
     return [(int(seeds[i]), actions[store.episode_slice(i)]) for i in range(store.n_episodes)]
 
 
-def time_factory(config: GenerationConfig, n: int, workers: int) -> tuple[float, int]:
+def time_factory(config: GenerationConfig, n: int, workers: int, pipelined: bool | None = None) -> tuple[float, int]:
     """Seconds for ``datagen run`` (store creation included) and the steps it stored."""
-    run = time_factory_cpu(config, n, workers)
+    run = time_factory_cpu(config, n, workers, pipelined)
     return run.wall, run.steps
 
 
-def time_factory_cpu(config: GenerationConfig, n: int, workers: int) -> FactoryRun:
+def time_factory_cpu(config: GenerationConfig, n: int, workers: int, pipelined: bool | None = None) -> FactoryRun:
     """``datagen run`` in this process (store creation included): CPU is this process's."""
     with tempfile.TemporaryDirectory() as tmp:
         start, cpu = time.perf_counter(), time.process_time()
         store = prepare_output(config, Path(tmp) / "bench.zarr")
-        generate(config, store, n, workers=workers)
+        generate(config, store, n, workers=workers, pipelined=pipelined)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         return FactoryRun(wall, cpu, stored_episodes(Path(tmp) / "bench.zarr"))
 
 
-def time_cli_cpu(config: GenerationConfig, n: int, workers: int) -> FactoryRun:
+def time_cli_cpu(config: GenerationConfig, n: int, workers: int, pipelined: bool | None = None) -> FactoryRun:
     """The whole ``datagen run`` command in a subprocess: CPU is the child's, every thread."""
     size = config.env_kwargs.get("image_size")
     args = ["run", "--task", config.task, "--n", str(n), "--workers", str(workers), "--mode", config.env_kwargs["mode"],
+            *({True: ["--pipeline"], False: ["--no-pipeline"]}.get(pipelined, [])),
             "--cameras", ",".join(config.cameras) or "none", *(["--image-size", f"{size[0]}x{size[1]}"] if size else [])]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.zarr"
@@ -174,6 +177,8 @@ def main() -> None:
     parser.add_argument("--mode", default="random")
     parser.add_argument("--rounds", type=int, default=2, help="alternate factory and raw runs; report the median")
     parser.add_argument("--cli", action="store_true", help="time the whole datagen run command (a subprocess)")
+    parser.add_argument("--no-pipeline", dest="pipelined", action="store_false", default=None,
+                        help="the expert in the rendering process (default: datagen run's own choice)")
     args = parser.parse_args()
     time_factory_run = time_cli_cpu if args.cli else time_factory_cpu
 
@@ -184,14 +189,15 @@ def main() -> None:
     time_raw_limit(config, 1)
     factory, raw, still = [], [], []
     for _ in range(args.rounds):
-        run = time_factory_run(config, args.n, args.workers)
+        run = time_factory_run(config, args.n, args.workers, args.pipelined)
         factory.append((run.wall, run.cpu))
         raw.append(time_raw_replay_cpu(config, run.episodes))
         still.append(time_raw_limit_cpu(config, run.steps))
     median = lambda pairs, k: statistics.median(p[k] for p in pairs)  # noqa: E731
     factory_s, raw_s, still_s = median(factory, 0), median(raw, 0), median(still, 0)
     print(f"task {spec.name}: {args.n} episodes, {run.steps} steps, cameras {list(config.cameras) or 'none'}, "
-          f"workers {args.workers}, {args.rounds} rounds, {'whole CLI' if args.cli else 'in process'}")
+          f"workers {args.workers}, {args.rounds} rounds, {'whole CLI' if args.cli else 'in process'}"
+          f"{', no pipeline' if args.pipelined is False else ''}")
     print(f"datagen run : {factory_s:8.2f} s   {60 * args.n / factory_s:8.1f} episodes/min")
     print(f"raw limit   : {raw_s:8.2f} s   {60 * args.n / raw_s:8.1f} episodes/min  (the episodes' physics + frames only)")
     print(f"ratio (raw / factory) = {raw_s / factory_s:.3f}   target >= 0.85   "

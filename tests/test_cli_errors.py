@@ -95,6 +95,7 @@ def test_bad_image_size():
     (["--max-attempts", "0"], "--max-attempts"),
     (["--workers", "0"], "--workers"),
     (["--backend", "nope"], "backend"),
+    (["--pipeline", "--workers", "2"], "--pipeline needs one local worker"),
     (["--image-size", "99999x99999"], "maximum side"),
     (["--image-size", "4096x4096", "--cameras", "top,angle,left_wrist,right_wrist", "--workers", "64"], "GiB"),
 ])

@@ -103,11 +103,12 @@ def test_list_shows_every_task():
         assert name in out.stdout
 
 
-def test_same_seed_is_byte_identical_whatever_the_worker_count(tmp_path):
+@pytest.mark.parametrize("other", [["--workers", "2"], ["--no-pipeline"]])
+def test_same_seed_is_byte_identical_whatever_the_worker_count(tmp_path, other):
     one, two = tmp_path / "one.zarr", tmp_path / "two.zarr"
-    run_cli("run", "-t", "peg_stage", "-n", "3", "-o", str(one), "--image-size", SMALL, "--seed", "7", check=True)
-    run_cli("run", "-t", "peg_stage", "-n", "3", "-o", str(two), "--image-size", SMALL, "--seed", "7",
-            "--workers", "2", check=True)
+    common = ("-t", "peg_stage", "-n", "3", "--image-size", SMALL, "--seed", "7")
+    run_cli("run", *common, "-o", str(one), "--pipeline", check=True)  # the expert in a process of its own
+    run_cli("run", *common, "-o", str(two), *other, check=True)
     assert tree_digest(one, ROOT_ATTRS) == tree_digest(two, ROOT_ATTRS)
     attrs_one = json.loads((one / "zarr.json").read_text())["attributes"]
     attrs_two = json.loads((two / "zarr.json").read_text())["attributes"]

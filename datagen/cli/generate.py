@@ -62,6 +62,7 @@ def run(
     seed: Optional[int] = typer.Option(None, "--seed", help="Base seed: attempt k uses seed + k (default 0)."),
     workers: int = typer.Option(1, "--workers", "-w", help="Worker processes."),
     backend: str = typer.Option("local", "--backend", help="local or ray."),
+    pipeline: Optional[bool] = typer.Option(None, "--pipeline/--no-pipeline", help="One local worker: the expert rolls attempts out ahead in a second process while this one renders (default: on when 2+ cores are free)."),
     cameras: Optional[str] = typer.Option(None, "--cameras", help="Comma-separated cameras, or 'none' (state only)."),
     image_size: Optional[str] = typer.Option(None, "--image-size", help="HEIGHTxWIDTH, e.g. 480x640."),
     mode: Optional[str] = typer.Option(None, "--mode", help="Initial states: random (default) or fixed."),
@@ -88,7 +89,7 @@ def run(
     from envs.registry import get_task
 
     spec = get_task(task)
-    check_run_settings(n, workers, backend, max_attempts)
+    check_run_settings(n, workers, backend, max_attempts, pipeline)
     out = location(out) if out else Path("data") / f"{spec.name}.zarr"
     stored = EpisodeStore.open(out).attrs if resume and exists(out) else {}
     stored_kwargs = stored.get("env_kwargs", {})
@@ -134,7 +135,7 @@ def run(
                 err_console.print(f"{summary.total_episodes}/{n} verified, {summary.attempted} attempted, "
                                   f"yield {100 * summary.yield_rate:.0f} %, {summary.episodes_per_minute:.1f} episodes/min")
 
-        summary = generate(config, store, n, workers=workers, backend=backend,
+        summary = generate(config, store, n, workers=workers, backend=backend, pipelined=pipeline,
                            max_attempts=max_attempts, on_result=show)
     _print_summary(summary, n)
     if summary.interrupted:

@@ -14,7 +14,7 @@ from datagen.pipeline.sinks import EpisodeHandle, EpisodeSink, Streamed
 from datagen.store.format import depth_key, image_key
 from experts import make_expert
 
-__all__ = ["AttemptResult", "AttemptRunner", "GenerationConfig", "episode_arrays"]
+__all__ = ["AttemptResult", "AttemptRunner", "GenerationConfig", "RolloutRunner", "episode_arrays"]
 
 
 @dataclass
@@ -32,33 +32,61 @@ class AttemptResult:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-class AttemptRunner:
-    """Owns a rollout env, a separate replay env and the expert of one worker.
+class RolloutRunner:
+    """The expert and its camera-less env of one worker: attempt number -> expert :class:`Rollout`."""
 
-    With a ``sink`` the replay streams its frames there (bounded memory) and a verified result
-    carries the sink's handle; without one the result holds the whole episode."""
+    def __init__(self, config: GenerationConfig) -> None:
+        self.config = config
+        self._env = recording_env(config.spec, (), config.env_kwargs)
+        self._expert = make_expert(config.spec, config.expert_options)
+
+    def run(self, attempt: int) -> Rollout:
+        """The expert's rollout of attempt ``attempt`` (its seed is ``base_seed + attempt``)."""
+        start = time.perf_counter()
+        rollout = run_expert(self._env, self._expert, self.config.base_seed + attempt, self.config.noise,
+                             self.config.until_max_steps)
+        rollout.seconds = time.perf_counter() - start
+        return rollout
+
+    @property
+    def expert(self) -> Any:
+        """The expert instance (benchmarks read its IK timing)."""
+        return self._expert
+
+    def close(self) -> None:
+        """Close the env."""
+        self._env.close()
+
+
+class AttemptRunner:
+    """Owns a replay env and, unless its rollouts come from elsewhere, a :class:`RolloutRunner`.
+
+    ``run(attempt)`` rolls out and verifies; ``verify(rollout)`` only replays one rollout made
+    elsewhere (the expert process of a pipelined run). With a ``sink`` the replay streams its
+    frames there (bounded memory) and a verified result carries the sink's handle; without one
+    the result holds the whole episode."""
 
     def __init__(self, config: GenerationConfig, sink: EpisodeSink | None = None) -> None:
-        spec = config.spec
         self.config = config
         self._sink = sink
-        self._rollout_env = recording_env(spec, (), config.env_kwargs)
-        self._replay_env = recording_env(spec, config.cameras, config.env_kwargs)
-        self._expert = make_expert(spec, config.expert_options)
+        self._replay_env = recording_env(config.spec, config.cameras, config.env_kwargs)
+        self._rollouts: RolloutRunner | None = None  # built at the first run(): verify() needs no expert
 
     def run(self, attempt: int) -> AttemptResult:
         """Roll out, replay open loop, and return the verified episode (or why it failed)."""
-        seed = self.config.base_seed + attempt
-        t0 = time.perf_counter()
-        rollout = run_expert(self._rollout_env, self._expert, seed, self.config.noise, self.config.until_max_steps)
-        t1 = time.perf_counter()
-        timings = {"rollout_s": t1 - t0}
+        return self.verify(attempt, self._rollout_runner().run(attempt))
+
+    def verify(self, attempt: int, rollout: Rollout) -> AttemptResult:
+        """Replay ``rollout`` open loop and return the verified episode (or why it failed)."""
+        seed = rollout.seed
+        timings = {"rollout_s": rollout.seconds}
         if not rollout.success:
             return AttemptResult(attempt, seed, False, "expert did not succeed", len(rollout.actions), timings=timings)
+        start = time.perf_counter()
         frames = self._sink.begin(attempt) if self._sink is not None else None
         replay = replay_actions(self._replay_env, seed, rollout.actions, depth=self.config.depth,
                                 until_max_steps=self.config.until_max_steps, sink=frames)
-        timings["replay_s"] = time.perf_counter() - t1
+        timings["replay_s"] = time.perf_counter() - start
         mismatch = compare_states(rollout.physics_states, replay.physics_states)
         if mismatch is None and not replay.success:
             mismatch = "open-loop replay did not succeed"
@@ -78,11 +106,17 @@ class AttemptRunner:
     @property
     def expert(self) -> Any:
         """The expert instance (benchmarks read its IK timing)."""
-        return self._expert
+        return self._rollout_runner().expert
+
+    def _rollout_runner(self) -> RolloutRunner:
+        if self._rollouts is None:
+            self._rollouts = RolloutRunner(self.config)
+        return self._rollouts
 
     def close(self) -> None:
         """Close both environments."""
-        self._rollout_env.close()
+        if self._rollouts is not None:
+            self._rollouts.close()
         self._replay_env.close()
 
 

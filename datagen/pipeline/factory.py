@@ -88,13 +88,16 @@ def validate_config(config: GenerationConfig, workers: int = 1, streamed: bool =
     return described
 
 
-def check_run_settings(n: int, workers: int, backend: str, max_attempts: int | None) -> None:
+def check_run_settings(n: int, workers: int, backend: str, max_attempts: int | None,
+                       pipelined: bool | None = None) -> None:
     """Refuse impossible run settings before any store exists."""
     if n < 1:
         raise ConfigError(f"--n must be at least 1, got {n}")
     if max_attempts is not None and max_attempts < 1:
         raise ConfigError(f"--max-attempts must be at least 1, got {max_attempts}")
     check_workers(workers, backend)
+    if pipelined and (workers != 1 or backend != "local"):
+        raise ConfigError(f"--pipeline needs one local worker, got --workers {workers} --backend {backend}")
 
 
 def _available_memory_bytes() -> int | None:
@@ -244,10 +247,13 @@ def generate(
     *,
     workers: int = 1,
     backend: str = "local",
+    pipelined: bool | None = None,
     max_attempts: int | None = None,
     on_result: Callable[[AttemptResult, RunSummary], None] | None = None,
 ) -> RunSummary:
-    """Fill ``store`` up to ``n`` verified episodes (the first verified attempts in attempt order)."""
+    """Fill ``store`` up to ``n`` verified episodes (the first verified attempts in attempt order).
+
+    ``pipelined``: see :func:`~datagen.pipeline.workers.iter_attempts` (default: when it helps)."""
     if n < 1:
         raise ConfigError(f"--n must be at least 1, got {n}")
     summary = RunSummary(out=store.path, total_episodes=store.n_episodes)
@@ -261,7 +267,7 @@ def generate(
     budget = max_attempts if max_attempts is not None else 10 * n + 20
     start = time.perf_counter()
     writer, sink, spool = _episode_route(config, store, workers, backend)
-    results = iter_attempts(config, first, workers=workers, backend=backend, sink=sink)
+    results = iter_attempts(config, first, workers=workers, backend=backend, sink=sink, pipelined=pipelined)
     try:
         for result in results:
             summary.attempted += 1

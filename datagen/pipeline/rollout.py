@@ -32,6 +32,7 @@ class Rollout:
     physics_states: np.ndarray  # (T, S) state before each step
     rewards: np.ndarray  # (T,)
     success: bool
+    seconds: float = 0.0  # wall time the rollout took (set by its runner)
 
 
 @dataclass

@@ -17,6 +17,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any, Iterator, Protocol, Sequence
 
 from datagen.errors import ConfigError
+from datagen.pipeline.ahead import ExpertProcess, pipelining_helps
 from datagen.pipeline.attempt import AttemptResult, AttemptRunner, GenerationConfig
 from datagen.pipeline.sinks import EpisodeSink
 
@@ -74,11 +75,33 @@ def iter_ordered(runner_class: type, runner_args: Sequence[Any], jobs: Iterator[
 
 def iter_attempts(
     config: GenerationConfig, first_attempt: int, workers: int = 1, backend: str = "local",
-    sink: EpisodeSink | None = None,
+    sink: EpisodeSink | None = None, pipelined: bool | None = None,
 ) -> Iterator[AttemptResult]:
     """Endless stream of attempt results from ``first_attempt`` on, in attempt order; each worker's
-    replays stream their frames into its copy of ``sink`` (see :mod:`datagen.pipeline.sinks`)."""
-    return iter_ordered(AttemptRunner, (config, sink), itertools.count(first_attempt), workers, backend)
+    replays stream their frames into its copy of ``sink`` (see :mod:`datagen.pipeline.sinks`).
+
+    ``pipelined`` (one local worker only; default: when a second core is free): the expert rolls
+    attempts out ahead in a process of its own while this one replays (:mod:`datagen.pipeline.ahead`)."""
+    if pipelined is None:
+        pipelined = pipelining_helps(workers, backend)
+    if not pipelined:
+        return iter_ordered(AttemptRunner, (config, sink), itertools.count(first_attempt), workers, backend)
+    if workers != 1 or backend != "local":
+        raise ConfigError(f"--pipeline needs one local worker, got --workers {workers} --backend {backend}")
+    return _iter_pipelined(config, first_attempt, sink)
+
+
+def _iter_pipelined(config: GenerationConfig, first_attempt: int, sink: EpisodeSink | None) -> Iterator[AttemptResult]:
+    expert = ExpertProcess(config, first_attempt)  # first, so its start-up overlaps this process's
+    verifier: AttemptRunner | None = None
+    try:
+        verifier = AttemptRunner(config, sink)
+        for attempt, rollout in zip(itertools.count(first_attempt), expert):
+            yield verifier.verify(attempt, rollout)
+    finally:
+        expert.close()
+        if verifier is not None:
+            verifier.close()
 
 
 def _iter_processes(runner_class: type, runner_args: tuple, jobs: Iterator[int], workers: int) -> Iterator[Any]:

@@ -1,0 +1,133 @@
+"""The expert rolling attempts out ahead in a process of its own (a *pipelined* ``datagen run``).
+
+With one local worker an attempt is two phases in turn: the expert's rollout (physics and IK, no
+rendering) and the open-loop replay that renders and stores the frames. On a machine with a
+second core the rollouts can run there, ahead, while this process replays the attempt before:
+the rollouts are then off the critical path (measured: 4-5 % of an insertion run at 480x640,
+30 % of a PushT run). Rollouts depend on the seed only, so the stored bytes are the same.
+
+The expert process is ``python -m datagen.pipeline.ahead``: it reads ``(config, first_attempt)``
+pickled on its stdin and writes ``("rollout", Rollout)`` or ``("error", exception)`` messages,
+pickled, on its stdout. A plain subprocess rather than :mod:`multiprocessing`'s spawn, which
+re-imports the caller's main module: a script calling :func:`~datagen.pipeline.factory.generate`
+would then need an ``if __name__ == "__main__"`` guard just because a second core is free.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import pickle
+import queue
+import subprocess
+import sys
+import threading
+from pathlib import Path
+from typing import BinaryIO, Iterator
+
+from datagen.pipeline.attempt import GenerationConfig, RolloutRunner
+from datagen.pipeline.rollout import Rollout
+
+#: Rollouts received but not yet asked for (a pipe buffer and the one being computed come on top):
+#: enough to hide a slow rollout behind fast replays; each is small (actions and states, no frames).
+ROLLOUTS_AHEAD = 2
+_EOF = ("eof", None)
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask, not the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def pipelining_helps(workers: int, backend: str) -> bool:
+    """The default: pipeline a one-worker local run when a second core is free for the expert."""
+    return workers == 1 and backend == "local" and usable_cores() >= 2
+
+
+class ExpertProcess:
+    """Expert rollouts of attempts ``first_attempt``, ``first_attempt + 1``, ... from a subprocess."""
+
+    def __init__(self, config: GenerationConfig, first_attempt: int) -> None:
+        # The child imports this very checkout, whatever made it importable here.
+        root = str(Path(__file__).resolve().parents[2])
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
+        self._process = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE, env=env)
+        self._process.stdin.write(pickle.dumps((config, first_attempt)))
+        self._process.stdin.close()
+        # A reader thread keeps up to ROLLOUTS_AHEAD rollouts out of the pipe, so the expert is
+        # never blocked on a full pipe while this process is busy rendering.
+        self._inbox: queue.Queue = queue.Queue(maxsize=ROLLOUTS_AHEAD)
+        self._reader = threading.Thread(target=self._read, args=(self._process.stdout,),
+                                        name="datagen-expert-reader", daemon=True)
+        self._reader.start()
+
+    @property
+    def pid(self) -> int:
+        """The expert process's id."""
+        return self._process.pid
+
+    def _read(self, stream: BinaryIO) -> None:
+        try:
+            while True:
+                self._inbox.put(pickle.load(stream))
+        except (EOFError, OSError, pickle.UnpicklingError):
+            self._inbox.put(_EOF)
+
+    def __iter__(self) -> Iterator[Rollout]:
+        while True:
+            yield self.next_rollout()
+
+    def next_rollout(self) -> Rollout:
+        """The next attempt's rollout (waits for it); raises what failed in the expert process."""
+        kind, payload = self._inbox.get()
+        if kind == "rollout":
+            return payload
+        if kind == "error":
+            raise payload
+        self._inbox.put(_EOF)  # a later call gets the same answer
+        code = self._process.wait()
+        raise RuntimeError(f"the expert process exited (code {code}) without sending the next rollout")
+
+    def close(self) -> None:
+        """Stop the expert (it holds no files: what it computed ahead is simply dropped)."""
+        if self._process.poll() is None:
+            self._process.kill()
+        self._process.wait()
+        self._process.stdout.close()
+
+
+def _serve(requests: BinaryIO, replies: BinaryIO) -> None:
+    """Body of the expert process: roll out attempts in order, one message each, until killed."""
+    config, first_attempt = pickle.load(requests)
+    try:
+        runner = RolloutRunner(config)
+        for attempt in itertools.count(first_attempt):
+            pickle.dump(("rollout", runner.run(attempt)), replies)
+            replies.flush()
+    except (KeyboardInterrupt, BrokenPipeError):  # Ctrl-C (the parent handles it), or the parent is gone
+        return
+    except Exception as exc:  # handed to the parent, which raises it
+        try:
+            message = pickle.dumps(("error", exc))
+        except Exception:
+            message = pickle.dumps(("error", RuntimeError(f"expert process: {type(exc).__name__}: {exc}")))
+        replies.write(message)
+        replies.flush()
+
+
+def main() -> None:
+    """Entry point of ``python -m datagen.pipeline.ahead``."""
+    replies = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # a library's print must not corrupt the stream
+    _serve(sys.stdin.buffer, replies)
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except KeyboardInterrupt:  # Ctrl-C during start-up: the parent reports the interruption
+        pass

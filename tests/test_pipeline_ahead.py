@@ -1,0 +1,90 @@
+"""The pipelined run's expert process: the same rollouts as in process, errors surfaced, no orphan."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from datagen.pipeline.ahead import ExpertProcess, pipelining_helps
+from datagen.pipeline.attempt import RolloutRunner
+from datagen.pipeline.config import GenerationConfig
+from datagen.pipeline.factory import generate, prepare_output
+from envs.errors import TaskConfigError
+
+PUSHT = GenerationConfig(task="pusht", env_kwargs={"mode": "random"}, cameras=(), base_seed=11)
+
+
+def test_expert_process_sends_the_rollouts_an_in_process_runner_makes():
+    runner = RolloutRunner(PUSHT)
+    expected = [runner.run(attempt) for attempt in (2, 3, 4)]
+    runner.close()
+    expert = ExpertProcess(PUSHT, first_attempt=2)
+    try:
+        received = [expert.next_rollout() for _ in expected]
+    finally:
+        expert.close()
+    for want, got in zip(expected, received):
+        assert got.seed == want.seed and got.success == want.success
+        np.testing.assert_array_equal(got.actions, want.actions)
+        np.testing.assert_array_equal(got.physics_states, want.physics_states)
+    assert all(r.success for r in received)  # the PushT expert solves these seeds: real rollouts
+
+
+def test_an_error_in_the_expert_process_is_raised_here():
+    config = GenerationConfig(task="pusht", env_kwargs={}, cameras=(), expert_options={"no_such_option": 1})
+    expert = ExpertProcess(config, first_attempt=0)
+    try:
+        with pytest.raises(TaskConfigError, match="no_such_option"):
+            expert.next_rollout()
+    finally:
+        expert.close()
+
+
+def test_a_killed_expert_process_is_an_error_not_a_hang():
+    expert = ExpertProcess(PUSHT, first_attempt=0)
+    try:
+        expert.next_rollout()
+        os.kill(expert.pid, signal.SIGKILL)
+        with pytest.raises(RuntimeError, match="expert process exited"):
+            for _ in range(10):  # what it sent before dying may still be queued
+                expert.next_rollout()
+    finally:
+        expert.close()
+
+
+def test_close_stops_the_expert_process():
+    expert = ExpertProcess(PUSHT, first_attempt=0)
+    expert.next_rollout()
+    pid = expert.pid
+    expert.close()
+    with pytest.raises(ProcessLookupError):  # gone and reaped
+        os.kill(pid, 0)
+
+
+def test_a_pipelined_generate_stores_verified_episodes_and_leaves_no_process(tmp_path):
+    config = GenerationConfig(task="pusht", env_kwargs={"mode": "random", "image_size": [48, 48]}, cameras=("top",))
+    store = prepare_output(config, tmp_path / "p.zarr")
+    children_before = _children()
+    summary = generate(config, store, 3, pipelined=True)
+    assert summary.total_episodes == 3 and summary.yield_rate == 1.0
+    assert all(store.episode_meta("success"))
+    assert _children() == children_before
+
+
+def test_pipelining_is_the_default_only_for_one_local_worker():
+    assert not pipelining_helps(2, "local")
+    assert not pipelining_helps(1, "ray")
+    assert pipelining_helps(1, "local") == (len(os.sched_getaffinity(0)) >= 2)
+
+
+def _children() -> set[int]:
+    """Live child processes of this one (Linux)."""
+    tasks = Path(f"/proc/{os.getpid()}/task")
+    found: set[int] = set()
+    for task in tasks.iterdir():
+        found.update(int(pid) for pid in (task / "children").read_text().split())
+    return found
