@@ -179,6 +179,8 @@ def main() -> None:
     parser.add_argument("--cli", action="store_true", help="time the whole datagen run command (a subprocess)")
     parser.add_argument("--no-pipeline", dest="pipelined", action="store_false", default=None,
                         help="the expert in the rendering process (default: datagen run's own choice)")
+    parser.add_argument("--also-no-pipeline", action="store_true",
+                        help="each round also times the run without the pipeline (the two compared in one run)")
     args = parser.parse_args()
     time_factory_run = time_cli_cpu if args.cli else time_factory_cpu
 
@@ -187,12 +189,15 @@ def main() -> None:
     # One-time GL start-up is charged to neither side; then, since the machine is shared,
     # alternate the measurements and take medians of each.
     time_raw_limit(config, 1)
-    factory, raw, still = [], [], []
+    factory, raw, still, unpipelined = [], [], [], []
     for _ in range(args.rounds):
         run = time_factory_run(config, args.n, args.workers, args.pipelined)
         factory.append((run.wall, run.cpu))
         raw.append(time_raw_replay_cpu(config, run.episodes))
         still.append(time_raw_limit_cpu(config, run.steps))
+        if args.also_no_pipeline:
+            other = time_factory_run(config, args.n, args.workers, False)
+            unpipelined.append((other.wall, other.cpu))
     median = lambda pairs, k: statistics.median(p[k] for p in pairs)  # noqa: E731
     factory_s, raw_s, still_s = median(factory, 0), median(raw, 0), median(still, 0)
     print(f"task {spec.name}: {args.n} episodes, {run.steps} steps, cameras {list(config.cameras) or 'none'}, "
@@ -203,6 +208,9 @@ def main() -> None:
     print(f"ratio (raw / factory) = {raw_s / factory_s:.3f}   target >= 0.85   "
           f"(per round: {', '.join(f'{r[0] / f[0]:.3f}' for r, f in zip(raw, factory))})")
     print(f"  controls held still (older measure): raw {still_s:.2f} s, ratio {still_s / factory_s:.3f}")
+    if unpipelined:
+        print(f"  without the pipeline: {median(unpipelined, 0):.2f} s, ratio {raw_s / median(unpipelined, 0):.3f}   "
+              f"(per round: {', '.join(f'{r[0] / f[0]:.3f}' for r, f in zip(raw, unpipelined))})")
     if args.workers == 1 or args.cli:  # in process, worker processes' CPU is not this process's
         print(f"CPU ratio             = {median(raw, 1) / median(factory, 1):.3f}   "
               f"(CPU s: factory {median(factory, 1):.2f}, raw {median(raw, 1):.2f}; held still {median(still, 1):.2f})")

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from datagen.pipeline.ahead import ExpertProcess, pipelining_helps
+from datagen.pipeline.ahead import ExpertProcess, renders_lightly
 from datagen.pipeline.attempt import RolloutRunner
-from datagen.pipeline.config import GenerationConfig
+from datagen.pipeline.config import GenerationConfig, recording_env
 from datagen.pipeline.factory import generate, prepare_output
 from envs.errors import TaskConfigError
 
@@ -75,10 +75,20 @@ def test_a_pipelined_generate_stores_verified_episodes_and_leaves_no_process(tmp
     assert _children() == children_before
 
 
-def test_pipelining_is_the_default_only_for_one_local_worker():
-    assert not pipelining_helps(2, "local")
-    assert not pipelining_helps(1, "ray")
-    assert pipelining_helps(1, "local") == (len(os.sched_getaffinity(0)) >= 2)
+@pytest.mark.parametrize("task, cameras, size, light", [
+    ("pusht", ("top",), None, True),  # 96x96, no shadows: one render thread is as fast as two
+    ("pusht", ("top",), [480, 640], False),
+    ("insertion", ("top",), [96, 96], False),  # the shadow pass costs the same at any size
+    ("insertion", (), None, True),  # state only: nothing renders
+])
+def test_the_default_pipelines_only_frames_that_leave_a_core_idle(task, cameras, size, light):
+    from envs.registry import get_task
+
+    env = recording_env(get_task(task), cameras, {"image_size": size} if size else {})
+    try:
+        assert renders_lightly(env) is light
+    finally:
+        env.close()
 
 
 def _children() -> set[int]:

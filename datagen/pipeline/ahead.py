@@ -1,10 +1,11 @@
 """The expert rolling attempts out ahead in a process of its own (a *pipelined* ``datagen run``).
 
 With one local worker an attempt is two phases in turn: the expert's rollout (physics and IK, no
-rendering) and the open-loop replay that renders and stores the frames. On a machine with a
-second core the rollouts can run there, ahead, while this process replays the attempt before:
-the rollouts are then off the critical path (measured: 4-5 % of an insertion run at 480x640,
-30 % of a PushT run). Rollouts depend on the seed only, so the stored bytes are the same.
+rendering) and the open-loop replay that renders and stores the frames. When the renderer
+leaves a core idle (no camera, or small frames without shadows: :func:`renders_lightly`) the
+rollouts can run there, ahead, while this process replays the attempt before: they are then off
+the critical path (30 % of a PushT run). Rollouts depend on the seed only, so the stored bytes
+are the same.
 
 The expert process is ``python -m datagen.pipeline.ahead``: it reads ``(config, first_attempt)``
 pickled on its stdin and writes ``("rollout", Rollout)`` or ``("error", exception)`` messages,
@@ -25,12 +26,19 @@ import threading
 from pathlib import Path
 from typing import BinaryIO, Iterator
 
+import gymnasium as gym
+
 from datagen.pipeline.attempt import GenerationConfig, RolloutRunner
 from datagen.pipeline.rollout import Rollout
 
 #: Rollouts received but not yet asked for (a pipe buffer and the one being computed come on top):
 #: enough to hide a slow rollout behind fast replays; each is small (actions and states, no frames).
 ROLLOUTS_AHEAD = 2
+#: Pixels per step (all cameras) up to which a frame without shadows keeps to one core.
+LIGHT_FRAME_PIXELS = 128 * 128
+#: The expert runs at a lower CPU priority: the renderer spreads each frame over every core, and
+#: the expert, rollouts ahead, can wait for the cycles the renderer leaves idle.
+EXPERT_NICENESS = 10
 _EOF = ("eof", None)
 
 
@@ -42,9 +50,21 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
-def pipelining_helps(workers: int, backend: str) -> bool:
-    """The default: pipeline a one-worker local run when a second core is free for the expert."""
-    return workers == 1 and backend == "local" and usable_cores() >= 2
+def renders_lightly(env: gym.Env) -> bool:
+    """Whether ``env``'s frames leave a core idle: no camera, or small frames without shadows.
+
+    Mesa's llvmpipe spreads each frame over every core, and a frame waits for its slowest thread,
+    so an expert on a core the renderer wants slows every frame (insertion ``top`` at 480x640:
+    0.75-0.84 of the raw limit pipelined, 0.92-0.99 not, in one run). A shadow pass costs the same
+    at any image size (insertion at 96x96: 29 ms a frame on one thread, 21 on two); a small
+    frame without one does not gain from a second thread (PushT at 96x96: 1.4-1.7 ms on either)."""
+    base = env.unwrapped
+    if not base.camera_names:
+        return True
+    model = base.model
+    shadows = model.vis.quality.shadowsize > 0 and bool(model.light_castshadow.any())
+    height, width = base.image_size
+    return not shadows and height * width * len(base.camera_names) <= LIGHT_FRAME_PIXELS
 
 
 class ExpertProcess:
@@ -121,6 +141,7 @@ def _serve(requests: BinaryIO, replies: BinaryIO) -> None:
 
 def main() -> None:
     """Entry point of ``python -m datagen.pipeline.ahead``."""
+    os.nice(EXPERT_NICENESS)
     replies = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # a library's print must not corrupt the stream
     _serve(sys.stdin.buffer, replies)

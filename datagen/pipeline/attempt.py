@@ -104,6 +104,11 @@ class AttemptRunner:
                              data=data, episode=episode, timings=timings)
 
     @property
+    def replay_env(self) -> Any:
+        """The env the replays render with."""
+        return self._replay_env
+
+    @property
     def expert(self) -> Any:
         """The expert instance (benchmarks read its IK timing)."""
         return self._rollout_runner().expert

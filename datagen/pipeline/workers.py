@@ -17,7 +17,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any, Iterator, Protocol, Sequence
 
 from datagen.errors import ConfigError
-from datagen.pipeline.ahead import ExpertProcess, pipelining_helps
+from datagen.pipeline.ahead import ExpertProcess, renders_lightly, usable_cores
 from datagen.pipeline.attempt import AttemptResult, AttemptRunner, GenerationConfig
 from datagen.pipeline.sinks import EpisodeSink
 
@@ -80,28 +80,29 @@ def iter_attempts(
     """Endless stream of attempt results from ``first_attempt`` on, in attempt order; each worker's
     replays stream their frames into its copy of ``sink`` (see :mod:`datagen.pipeline.sinks`).
 
-    ``pipelined`` (one local worker only; default: when a second core is free): the expert rolls
-    attempts out ahead in a process of its own while this one replays (:mod:`datagen.pipeline.ahead`)."""
-    if pipelined is None:
-        pipelined = pipelining_helps(workers, backend)
-    if not pipelined:
-        return iter_ordered(AttemptRunner, (config, sink), itertools.count(first_attempt), workers, backend)
-    if workers != 1 or backend != "local":
+    ``pipelined`` (one local worker only): the expert rolls attempts out ahead in a process of
+    its own while this one replays (:mod:`datagen.pipeline.ahead`); by default when a second
+    core is free and the frames leave it idle."""
+    if pipelined and (workers != 1 or backend != "local"):
         raise ConfigError(f"--pipeline needs one local worker, got --workers {workers} --backend {backend}")
-    return _iter_pipelined(config, first_attempt, sink)
+    if workers != 1 or backend != "local" or pipelined is False:
+        return iter_ordered(AttemptRunner, (config, sink), itertools.count(first_attempt), workers, backend)
+    return _iter_one_worker(config, first_attempt, sink, pipelined)
 
 
-def _iter_pipelined(config: GenerationConfig, first_attempt: int, sink: EpisodeSink | None) -> Iterator[AttemptResult]:
-    expert = ExpertProcess(config, first_attempt)  # first, so its start-up overlaps this process's
-    verifier: AttemptRunner | None = None
+def _iter_one_worker(config: GenerationConfig, first_attempt: int, sink: EpisodeSink | None,
+                     pipelined: bool | None) -> Iterator[AttemptResult]:
+    runner = AttemptRunner(config, sink)
+    if pipelined is None:
+        pipelined = usable_cores() >= 2 and renders_lightly(runner.replay_env)
+    expert = ExpertProcess(config, first_attempt) if pipelined else None
     try:
-        verifier = AttemptRunner(config, sink)
-        for attempt, rollout in zip(itertools.count(first_attempt), expert):
-            yield verifier.verify(attempt, rollout)
+        for attempt in itertools.count(first_attempt):
+            yield runner.verify(attempt, expert.next_rollout()) if expert is not None else runner.run(attempt)
     finally:
-        expert.close()
-        if verifier is not None:
-            verifier.close()
+        if expert is not None:
+            expert.close()
+        runner.close()
 
 
 def _iter_processes(runner_class: type, runner_args: tuple, jobs: Iterator[int], workers: int) -> Iterator[Any]:
