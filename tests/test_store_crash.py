@@ -28,7 +28,7 @@ import zarr.storage._local as zarr_local
 
 from conftest import run_cli, tree_digest
 from datagen.store import durable
-from datagen.store import format as store_format
+from datagen.store import layout as store_layout
 from datagen.store.format import EpisodeStore
 
 ATTRS = {"task": "synthetic", "fps": 10, "cameras": ["c"], "created": "fixed"}
@@ -38,7 +38,7 @@ LENGTHS = (150, 90, 130, 60)  # 85 image rows per chunk (64 KiB chunks): commits
 @pytest.fixture(autouse=True, scope="module")
 def small_chunks():
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(store_format, "CHUNK_BYTES", 64 * 2**10)
+        patch.setattr(store_layout, "CHUNK_BYTES", 64 * 2**10)  # chunk_rows reads it there
         patch.setattr(durable, "FSYNC", False)  # a kill needs no fsync (test_commits_fsync checks it is done)
         yield
 

@@ -45,6 +45,64 @@ def test_streamed_rows_are_invisible_then_committed_byte_identical_and_trimmed_o
     assert tree_digest(whole) == tree_digest(streamed)
 
 
+def _stream_through_writer(writer, index: int, n: int, verified: bool = True) -> None:
+    """What the one local worker does: frames in blocks during the replay, then keep or discard."""
+    from datagen.pipeline.sinks import Streamed
+
+    data, meta = episode(index, n)
+    sink = writer.sink().begin(index)
+    for lo in range(0, n, 7):
+        sink.write({"observation.images.c": data["observation.images.c"][lo:lo + 7]})
+    if verified:
+        writer.submit({"action": data["action"]}, meta, Streamed())
+    else:
+        sink.discard()
+
+
+def test_group_commit_stores_the_same_bytes_and_drops_a_failed_attempt_between(tmp_path, monkeypatch):
+    from datagen.pipeline import writer as writer_module
+
+    whole, grouped = tmp_path / "whole.zarr", tmp_path / "grouped.zarr"
+    lengths = (40, 23, 61, 5)
+    with EpisodeStore.create(whole, ATTRS) as store:
+        for i, n in enumerate(lengths):
+            store.add_episode(*episode(i, n))
+    monkeypatch.setattr(writer_module, "GROUP_COMMIT_S", 60.0)  # everything below in one window
+    groups: list[int] = []
+    original = EpisodeStore.commit_episodes
+    monkeypatch.setattr(EpisodeStore, "commit_episodes",
+                        lambda self, ep, entries: (groups.append(len(entries)), original(self, ep, entries))[1])
+    with EpisodeStore.create(grouped, ATTRS) as store:
+        writer = writer_module.BackgroundWriter(store)
+        _stream_through_writer(writer, 0, lengths[0])
+        _stream_through_writer(writer, 1, lengths[1])
+        _stream_through_writer(writer, 9, 33, verified=False)  # its rows follow two pending episodes
+        _stream_through_writer(writer, 2, lengths[2])
+        _stream_through_writer(writer, 3, lengths[3])
+        writer.close()
+    assert groups == [2, 2]  # the abort commits the two before it; close commits the rest
+    assert tree_digest(whole) == tree_digest(grouped)
+
+
+def test_a_lone_verified_episode_is_committed_within_the_group_window(tmp_path, monkeypatch):
+    import time
+
+    from datagen.pipeline import writer as writer_module
+
+    monkeypatch.setattr(writer_module, "GROUP_COMMIT_S", 3.0)
+    path = tmp_path / "lone.zarr"
+    with EpisodeStore.create(path, ATTRS) as store:
+        writer = writer_module.BackgroundWriter(store)
+        _stream_through_writer(writer, 0, 30)  # right after the writer started: inside the window
+        _stream_through_writer(writer, 1, 12)
+        assert EpisodeStore.open(path).n_episodes == 0  # pending, invisible to readers
+        deadline = time.monotonic() + 10
+        while EpisodeStore.open(path).n_episodes < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert EpisodeStore.open(path).n_episodes == 2  # committed without another episode or close
+        writer.close()
+
+
 def test_replay_streams_frames_to_a_sink_in_blocks_not_whole():
     import envs  # noqa: F401
     from datagen.pipeline.config import recording_env

@@ -1,7 +1,11 @@
 """A single background writer thread, so compression overlaps simulation and rendering.
 
-Episodes are committed one at a time in submission order; the store's commit point
-(``meta/episode_ends`` last) is unchanged. Frames reach the thread in blocks of about one store
+Episodes are committed in submission order; the store's commit point (``meta/episode_ends``
+last) is unchanged. Streamed episodes are *group-committed*: one commit covers every episode
+verified within ``GROUP_COMMIT_S`` of the last commit (a commit is about 60 ms of zarr's Python
+per short episode, as much as a PushT episode's frames; an insertion episode takes ~10 s, so
+each of its episodes still commits alone). A crash loses at most that window's episodes, which
+``--resume`` regenerates byte-identically. Frames reach the thread in blocks of about one store
 chunk: streamed by the one local worker during its replay (:class:`WriterSink`, written into the
 store's uncommitted tail at once), or copied from a worker's spool store when the episode is
 submitted. At most ``depth`` blocks or episodes wait in the queue, so memory stays bounded
@@ -13,6 +17,7 @@ from __future__ import annotations
 import queue
 import shutil
 import threading
+import time
 from typing import Any
 
 import numcodecs
@@ -23,6 +28,7 @@ from datagen.store.format import EpisodeAppender, EpisodeStore
 
 _STOP = object()
 QUEUE_DEPTH = 4  # blocks (one per camera set, ~4 MB each) or whole low-dim episodes waiting
+GROUP_COMMIT_S = 1.0  # the longest a verified streamed episode waits for its commit
 
 
 class BackgroundWriter:
@@ -34,7 +40,9 @@ class BackgroundWriter:
         # 2.6 ms against 4.6 ms with the default two (measured).
         numcodecs.blosc.set_nthreads(1)
         self._store = store
-        self._open: EpisodeAppender | None = None  # the streamed episode being written
+        self._open: EpisodeAppender | None = None  # the streamed episodes being written
+        self._pending: list[tuple[int, dict[str, Any]]] = []  # verified in _open, not committed yet
+        self._last_commit = time.monotonic()
         self._queue: queue.Queue = queue.Queue(maxsize=depth)
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._loop, name="datagen-writer", daemon=True)
@@ -42,9 +50,15 @@ class BackgroundWriter:
 
     def _loop(self) -> None:
         while True:
-            item = self._queue.get()
+            try:
+                item = self._queue.get(timeout=self._commit_wait())
+            except queue.Empty:  # the window of the pending episodes is over
+                self._guarded(self._commit_pending)
+                continue
             try:
                 if item is _STOP:
+                    if self._error is None:
+                        self._commit_pending()
                     self._abort()
                     return
                 if self._error is None:
@@ -54,21 +68,46 @@ class BackgroundWriter:
             finally:
                 self._queue.task_done()
 
+    def _guarded(self, step: Any) -> None:
+        try:
+            if self._error is None:
+                step()
+        except BaseException as exc:
+            self._error = exc
+
+    def _commit_wait(self) -> float | None:
+        if not self._pending or self._error is not None:
+            return None
+        return max(0.0, self._last_commit + GROUP_COMMIT_S - time.monotonic())
+
+    def _commit_pending(self) -> None:
+        """Commit the verified episodes streamed so far (rows after them, if any, stay uncommitted)."""
+        if self._pending:
+            pending, self._pending = self._pending, []
+            self._store.commit_episodes(self._open, pending)
+            self._open = self._open.continued_from(self._store.n_steps)  # None unless rows follow
+        self._last_commit = time.monotonic()
+
     def _handle(self, kind: str, *args: Any) -> None:
         if kind == "rows":
             if self._open is None:
                 self._open = self._store.begin_episode()
             self._open.write(args[0])
         elif kind == "abort":
+            self._commit_pending()  # the verified episodes before the failed attempt's rows
             self._abort()
         elif kind == "commit":
             data, meta, episode = args
+            if isinstance(episode, Streamed):
+                self._open = self._open or self._store.begin_episode()
+                self._open.write(data)  # held until their chunks fill or the group commits
+                self._pending.append((len(next(iter(data.values()))), meta))
+                if time.monotonic() - self._last_commit >= GROUP_COMMIT_S:
+                    self._commit_pending()
+                return
+            self._commit_pending()
             if isinstance(episode, Spooled):
                 self._copy_spool(episode, meta)
-            elif isinstance(episode, Streamed):
-                open_, self._open = self._open or self._store.begin_episode(), None
-                open_.write(data, final=True)
-                self._store.commit_episode(open_, meta)
             else:
                 self._store.add_episode(data, meta)
         elif kind == "drop":

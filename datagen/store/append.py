@@ -29,6 +29,19 @@ class EpisodeAppender:
         """Data keys written so far."""
         return set(self._tails)
 
+    @property
+    def rows_end(self) -> int:
+        """One past the last row written or held, over every key."""
+        return max((tail.end for tail in self._tails.values()), default=self.start)
+
+    def continued_from(self, row: int) -> "EpisodeAppender | None":
+        """After a commit up to ``row``: this appender, now starting there, if it holds rows past
+        it (the next episode's, streamed before the commit), else None."""
+        if self.rows_end <= row:
+            return None
+        self.start = row
+        return self
+
     def write(self, rows: dict[str, np.ndarray], final: bool = False) -> None:
         """Append the next rows of each key (keys advance independently); ``final`` writes them all now."""
         for key, block in rows.items():
@@ -38,13 +51,18 @@ class EpisodeAppender:
                 tail = self._tails[key] = _KeyTail(self._make_array(key, block), self.start)
             tail.add(block, final)
 
-    def finish(self) -> int:
-        """Write every row still held; returns the episode's length (every key must have it)."""
+    def finish(self, length: int | None = None) -> int:
+        """Write every row still held, or with ``length`` only the rows before ``start + length``
+        (later ones stay held); returns the length written, which every key must reach."""
         for tail in self._tails.values():
-            tail.flush()
-        lengths = {key: tail.end - self.start for key, tail in self._tails.items()}
-        length = next(iter(lengths.values()), 0)
-        if length == 0 or any(n != length for n in lengths.values()):
+            tail.flush(None if length is None else self.start + length)
+        lengths = {key: tail.written - self.start for key, tail in self._tails.items()}
+        if length is None:
+            length = next(iter(lengths.values()), 0)
+            short = length == 0 or any(n != length for n in lengths.values())
+        else:  # rows already written past it (a failed attempt's complete chunks) stay uncommitted
+            short = length == 0 or any(n < length for n in lengths.values())
+        if short:
             raise ValueError(f"episode arrays must share one non-zero length, got {lengths}")
         return length
 
@@ -71,9 +89,11 @@ class _KeyTail:
         if stop > self.written:
             self._write(stop - self.written)
 
-    def flush(self) -> None:
-        if self.held_rows:
-            self._write(self.held_rows)
+    def flush(self, stop: int | None = None) -> None:
+        """Write the held rows (only those before row ``stop`` if given)."""
+        rows = self.held_rows if stop is None else min(self.held_rows, stop - self.written)
+        if rows > 0:
+            self._write(rows)
 
     def _write(self, n: int) -> None:
         rows = self.held[0] if len(self.held) == 1 else np.concatenate(self.held)

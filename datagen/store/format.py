@@ -16,10 +16,10 @@ Commit protocol (crash-consistent; a crash at any point leaves the old or the ne
    past the last end ("torn rows"); nobody reads either.
 2. An episode's data rows go past the last end, whole (``add_episode``) or streamed chunk by
    chunk while they are produced (``begin_episode`` -> :class:`~datagen.store.append.EpisodeAppender`);
-   ``commit_episode`` then writes each meta entry, fsyncs what was written
-   (:mod:`datagen.store.durable`), resizes ``meta/episode_ends`` and writes the new end, and
-   fsyncs again. The end is the commit: until its chunk holds it, the resized array reads a
-   trailing 0 (the fill value). ``abort_episode`` (a failed verification) trims the rows again.
+   ``commit_episode`` (``commit_episodes``: a group streamed back to back) writes the meta entries,
+   fsyncs what was written (:mod:`datagen.store.durable`), resizes ``meta/episode_ends``, writes
+   the new end(s) and fsyncs again. An end is the commit: until its chunk holds it, the resized
+   array reads a trailing 0 (the fill value). ``abort_episode`` (failed verification) trims rows.
 3. Readers take the committed count as the longest valid prefix of ``meta/episode_ends``:
    strictly increasing positive ends, followed by nothing but never-written zeros; they read
    ``meta/episode_ends`` before any other array, so every meta and data array they look at is at
@@ -52,21 +52,14 @@ import zarr
 from datagen.errors import DatagenError, StoreError, StoreExistsError
 from datagen.store import durable, layout, remote
 from datagen.store.append import EpisodeAppender
-from datagen.store.layout import (DEPTH_PREFIX, IMAGE_CODECS, IMAGE_PREFIX, IMAGE_PREFIXES, META_FIELDS, SCHEMA,
-                                  RepairReport, committed_prefix, compressor, depth_key, image_key, is_frame_key,
-                                  is_store, trim)
+from datagen.store.layout import (CHUNK_BYTES, DEPTH_PREFIX, IMAGE_CODECS, IMAGE_PREFIX, IMAGE_PREFIXES, META_FIELDS,
+                                  SCHEMA, RepairReport, chunk_rows, committed_prefix, compressor, depth_key, image_key,
+                                  is_frame_key, is_store, trim)
 
 __all__ = ["CHUNK_BYTES", "DEPTH_PREFIX", "IMAGE_CODECS", "IMAGE_PREFIX", "IMAGE_PREFIXES", "META_FIELDS", "SCHEMA",
            "EpisodeAppender", "EpisodeStore", "RepairReport", "chunk_rows", "committed_prefix", "depth_key",
            "image_key", "is_frame_key", "is_store"]
-CHUNK_BYTES = 4 * 2**20  # time-only chunks of about 4 MB: cheap appends, few chunk files
 COPY_BYTES = 16 * 2**20  # rows read at a time when copying an episode from another store
-
-
-def chunk_rows(row_shape: tuple[int, ...], itemsize: int) -> int:
-    """Rows per time-only chunk so that one chunk holds about ``CHUNK_BYTES``."""
-    row_bytes = itemsize * int(np.prod(row_shape, dtype=np.int64))
-    return int(max(1, min(CHUNK_BYTES // max(row_bytes, 1), 8192)))
 
 
 class EpisodeStore:
@@ -326,22 +319,32 @@ class EpisodeStore:
 
     def commit_episode(self, episode: EpisodeAppender, meta: dict[str, Any]) -> None:
         """Write ``episode``'s last rows and its meta entries, fsync, then its end (the commit)."""
-        self._check_meta(meta)
-        if self.n_episodes and episode.keys != set(self.data_keys()):
-            raise ValueError(f"every episode must carry the same keys: {sorted(set(self.data_keys()) ^ episode.keys)}")
-        end = self.n_steps + episode.finish()
-        n = self.n_episodes
-        for name, value in meta.items():
-            array = self._writer_array(f"meta/episode_{name}")
-            array.resize((n + 1,))
-            array[n] = value
-        self._sync()  # the rows and entries are on disk before the end that commits them
-        ends = self._writer_array("meta/episode_ends")
-        ends.resize((n + 1,))  # a reader now sees a trailing 0: still n episodes
-        ends[n] = end  # committed
+        self.commit_episodes(episode, [(episode.finish(), meta)])
+
+    def commit_episodes(self, episodes: EpisodeAppender, entries: list[tuple[int, dict[str, Any]]]) -> None:
+        """Group commit of episodes streamed back to back, ``entries`` their (length, meta) in order; rows
+        past them stay uncommitted. One zarr write (milliseconds of Python) per array for the group."""
+        for _, meta in entries:
+            self._check_meta(meta)
+        if self.n_episodes and episodes.keys != set(self.data_keys()):
+            raise ValueError(f"every episode must carry the same keys: {sorted(set(self.data_keys()) ^ episodes.keys)}")
+        lengths = [length for length, _ in entries]
+        if not lengths or min(lengths) < 1:
+            raise ValueError(f"a group commit needs episodes of at least one step, got lengths {lengths}")
+        episodes.finish(sum(lengths))
+        for name in META_FIELDS:
+            self._append_entries(name, [meta[name] for _, meta in entries])
+        self._sync()  # the rows and entries are on disk before the ends that commit them
+        ends = (self.n_steps + np.cumsum(lengths)).tolist()
+        self._append_entries("ends", ends)  # resized first: readers see trailing 0s, still n episodes
         self._sync()
-        self._ends.append(end)
-        self._torn = False
+        self._ends.extend(ends)
+        self._torn = episodes.rows_end > self.n_steps
+
+    def _append_entries(self, name: str, values: list[Any]) -> None:
+        array, n = self._writer_array(f"meta/episode_{name}"), self.n_episodes
+        array.resize((n + len(values),))
+        array[n:] = np.asarray(values, dtype=array.dtype)
 
     def abort_episode(self) -> None:
         """Drop the rows of an episode begun but not committed (a failed verification)."""

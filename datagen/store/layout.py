@@ -28,6 +28,15 @@ IMAGE_PREFIXES = (IMAGE_PREFIX, DEPTH_PREFIX)
 IMAGE_CODECS = ("lz4", "zstd")
 
 
+CHUNK_BYTES = 4 * 2**20  # time-only chunks of about 4 MB: cheap appends, few chunk files
+
+
+def chunk_rows(row_shape: tuple[int, ...], itemsize: int) -> int:
+    """Rows per time-only chunk so that one chunk holds about ``CHUNK_BYTES``."""
+    row_bytes = itemsize * int(np.prod(row_shape, dtype=np.int64))
+    return int(max(1, min(CHUNK_BYTES // max(row_bytes, 1), 8192)))
+
+
 def is_store(path: Path | str) -> bool:
     """Whether ``path`` (or a store URL) looks like a mujoco-datagen store (has our schema attribute)."""
     try:
