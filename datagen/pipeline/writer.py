@@ -52,9 +52,8 @@ class BackgroundWriter:
         while True:
             try:
                 item = self._queue.get(timeout=self._commit_wait())
-            except queue.Empty:  # the window of the pending episodes is over
-                self._guarded(self._commit_pending)
-                continue
+            except queue.Empty:
+                item = None  # the group window of the pending episodes is over
             try:
                 if item is _STOP:
                     if self._error is None:
@@ -62,18 +61,12 @@ class BackgroundWriter:
                     self._abort()
                     return
                 if self._error is None:
-                    self._handle(*item)
+                    self._handle(*item) if item is not None else self._commit_pending()
             except BaseException as exc:  # handed to the main thread, which raises it
                 self._error = exc
             finally:
-                self._queue.task_done()
-
-    def _guarded(self, step: Any) -> None:
-        try:
-            if self._error is None:
-                step()
-        except BaseException as exc:
-            self._error = exc
+                if item is not None:
+                    self._queue.task_done()
 
     def _commit_wait(self) -> float | None:
         if not self._pending or self._error is not None:
