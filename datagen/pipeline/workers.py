@@ -95,10 +95,15 @@ def _iter_one_worker(config: GenerationConfig, first_attempt: int, sink: Episode
     runner = AttemptRunner(config, sink)
     if pipelined is None:
         pipelined = usable_cores() >= 2 and renders_lightly(runner.replay_env)
-    expert = ExpertProcess(config, first_attempt) if pipelined else None
+    # The expert process takes a second or two to start (an interpreter, the expert's imports):
+    # this process rolls the first attempt out itself meanwhile.
+    expert = ExpertProcess(config, first_attempt + 1) if pipelined else None
     try:
         for attempt in itertools.count(first_attempt):
-            yield runner.verify(attempt, expert.next_rollout()) if expert is not None else runner.run(attempt)
+            if expert is None or attempt == first_attempt:
+                yield runner.run(attempt)
+            else:
+                yield runner.verify(attempt, expert.next_rollout())
     finally:
         if expert is not None:
             expert.close()
