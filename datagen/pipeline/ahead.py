@@ -24,7 +24,7 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
-from typing import BinaryIO, Iterator
+from typing import BinaryIO
 
 import gymnasium as gym
 
@@ -96,10 +96,6 @@ class ExpertProcess:
                 self._inbox.put(pickle.load(stream))
         except (EOFError, OSError, pickle.UnpicklingError):
             self._inbox.put(_EOF)
-
-    def __iter__(self) -> Iterator[Rollout]:
-        while True:
-            yield self.next_rollout()
 
     def next_rollout(self) -> Rollout:
         """The next attempt's rollout (waits for it); raises what failed in the expert process."""

@@ -95,9 +95,7 @@ def check_run_settings(n: int, workers: int, backend: str, max_attempts: int | N
         raise ConfigError(f"--n must be at least 1, got {n}")
     if max_attempts is not None and max_attempts < 1:
         raise ConfigError(f"--max-attempts must be at least 1, got {max_attempts}")
-    check_workers(workers, backend)
-    if pipelined and (workers != 1 or backend != "local"):
-        raise ConfigError(f"--pipeline needs one local worker, got --workers {workers} --backend {backend}")
+    check_workers(workers, backend, pipelined)
 
 
 def _available_memory_bytes() -> int | None:

@@ -49,12 +49,15 @@ def _run_in_worker(job: int) -> Any:
     return _worker_runner.run(job)
 
 
-def check_workers(workers: int, backend: str = "local") -> None:
-    """Refuse a worker count below 1 or an unknown backend (before any output exists)."""
+def check_workers(workers: int, backend: str = "local", pipelined: bool | None = None) -> None:
+    """Refuse a worker count below 1, an unknown backend, or a pipeline without one local worker
+    (before any output exists)."""
     if workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     if backend not in BACKENDS:
         raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if pipelined and (workers != 1 or backend != "local"):
+        raise ConfigError(f"--pipeline needs one local worker, got --workers {workers} --backend {backend}")
 
 
 def iter_ordered(runner_class: type, runner_args: Sequence[Any], jobs: Iterator[int], workers: int = 1,
@@ -83,8 +86,7 @@ def iter_attempts(
     ``pipelined`` (one local worker only): the expert rolls attempts out ahead in a process of
     its own while this one replays (:mod:`datagen.pipeline.ahead`); by default when a second
     core is free and the frames leave it idle."""
-    if pipelined and (workers != 1 or backend != "local"):
-        raise ConfigError(f"--pipeline needs one local worker, got --workers {workers} --backend {backend}")
+    check_workers(workers, backend, pipelined)
     if workers != 1 or backend != "local" or pipelined is False:
         return iter_ordered(AttemptRunner, (config, sink), itertools.count(first_attempt), workers, backend)
     return _iter_one_worker(config, first_attempt, sink, pipelined)
