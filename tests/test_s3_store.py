@@ -109,20 +109,22 @@ def test_a_torn_commit_is_invisible_and_resume_finishes_byte_identical(s3, local
     assert bucket_digest(s3, url, skip=("zarr.json",)) == tree_digest(local, skip=("zarr.json",))
 
 
-@pytest.mark.slow  # two runs of 5 episodes and one resume: ~35 s
+@pytest.mark.slow  # two runs of 40 episodes and one resume
 def test_readers_during_a_run_see_only_committed_episodes_and_kill_9_resumes_byte_identical(s3, tmp_path):
-    """A reader loop on the URL while a run writes it, the run killed (-9) after its first commit
-    (4 episodes before its end: an open takes ~0.5-1.5 s on a loaded machine, an episode ~1.5 s)."""
+    """A reader loop on the URL while a run writes it, the run killed (-9) after its first commit.
+    State-only PushT episodes take ~0.1 s and the writer group-commits a second's worth, so the
+    run is 40 episodes long: several commits, the kill well before the last."""
     import signal
     import subprocess
     import sys
 
     from datagen.store.format import EpisodeStore
 
-    local, url = tmp_path / "five.zarr", f"s3://{BUCKET}/killed.zarr"
-    run_cli(*RUN, "--n", "5", "--out", str(local), check=True)
+    n = "40"
+    local, url = tmp_path / "local.zarr", f"s3://{BUCKET}/killed.zarr"
+    run_cli(*RUN, "--n", n, "--out", str(local), check=True)
     reference = EpisodeStore.open(local)
-    run = subprocess.Popen([sys.executable, "-m", "datagen", *RUN, "--n", "5", "--out", url],
+    run = subprocess.Popen([sys.executable, "-m", "datagen", *RUN, "--n", n, "--out", url],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     opens, seen = 0, []
     try:
@@ -145,8 +147,8 @@ def test_readers_during_a_run_see_only_committed_episodes_and_kill_9_resumes_byt
         run.wait(timeout=60)
     assert run.returncode == -signal.SIGKILL, "the run finished before the reader saw its first commit"
     assert opens >= 2 and seen == sorted(seen), (opens, seen)
-    assert EpisodeStore.open(url).n_episodes < 5
-    run_cli(*RUN, "--n", "5", "--out", url, "--resume", check=True)
+    assert EpisodeStore.open(url).n_episodes < int(n)
+    run_cli(*RUN, "--n", n, "--out", url, "--resume", check=True)
     assert bucket_digest(s3, url, skip=("zarr.json",)) == tree_digest(local, skip=("zarr.json",))
 
 
