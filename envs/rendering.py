@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 
 from envs.errors import TaskConfigError
+from envs.shadow_fit import fit_shadow_box
 
 #: Named render-quality presets. ``scene`` keeps what the scene's ``<visual><quality>`` says.
 IMAGE_QUALITIES = ("scene", "fast", "high")
@@ -28,6 +29,8 @@ class CameraRenderer:
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self._model = model
+        #: Fit each frame's shadow map to its camera's view (``envs.shadow_fit``).
+        self.fit_shadows = True
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._depth_renderers: dict[tuple[int, int], mujoco.Renderer] = {}
 
@@ -57,6 +60,8 @@ class CameraRenderer:
         """HxWx3 uint8 image of ``camera`` (written into ``out`` when given, saving a copy)."""
         renderer = self._renderer(size, depth=False)
         renderer.update_scene(data, camera=camera)
+        if self.fit_shadows:
+            fit_shadow_box(renderer, data, camera)
         if out is not None:
             return renderer.render(out=out)
         return renderer.render().copy()

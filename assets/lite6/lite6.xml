@@ -28,8 +28,9 @@
   <option timestep="0.0020833333333333333" integrator="Euler" cone="elliptic" impratio="10"/>
   <visual>
     <!-- offsamples 0 + 1024 shadow map: ~2.5x cheaper frames than the defaults (DESIGN.md §3),
-         still with the contact shadow that tells height on the 240x320 images; the key light's narrow
-         cone (below) keeps that shadow's edge smooth. -->
+         still with the contact shadow that tells height on the 240x320 images; the map is fitted to
+         each camera's view at every frame (envs/shadow_fit.py), which keeps that shadow's edge smooth
+         in the wrist view. -->
     <quality offsamples="0" shadowsize="1024"/>
     <global offwidth="640" offheight="480"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0 0 0"/>
@@ -79,11 +80,15 @@
   </default>
 
   <worldbody>
-    <!-- key: a 20 deg spot aimed at the cube's workspace (0.25, 0), the only shadow caster, so its 1024
-         shadow map spends ~1 mm texels there (the 45 deg default spread 3 mm texels over the room and
-         stair-stepped the arm's shadow in the wrist view); a peaked cone (exponent 20) fades out before
-         its edge; the headlight fills the rest (a second light costs ~15 % more per frame, measured). -->
-    <light name="sun" pos="0.3 -0.4 1.6" dir="-0.05 0.4 -1.6" diffuse="0.75 0.75 0.75" cutoff="20" exponent="20" castshadow="true"/>
+    <!-- key: a directional light from above the front-right, the only shadow caster. Directional so
+         that its shadow map can follow each camera (envs/shadow_fit.py moves its pos, which changes
+         nothing but the map): the wrist view gets ~0.3 mm texels where the 20 deg spot it replaces
+         spent ~0.7 mm over the workspace and stair-stepped the arm's shadow in 3-5 px steps. The
+         headlight fills the rest (a second light costs ~15 % more per frame, measured). -->
+    <light name="sun" type="directional" pos="0.3 -0.4 1.6" dir="-0.05 0.4 -1.6" diffuse="0.75 0.75 0.75" castshadow="true"/>
+    <!-- everything that casts a shadow (table and legs, arm, cube): the shadow map covers no more than
+         this (envs/shadow_fit.py), so the side view's texels (~1.5 mm) stay below its pixels -->
+    <site name="shadow_region" type="box" pos="0.25 0 -0.07" size="0.45 0.6 0.67" group="5" rgba="0 0 0 0"/>
     <geom name="floor" type="plane" size="2 2 0.05" pos="0 0 -0.74" material="floor" contype="0" conaffinity="0"/>
     <!-- table 0.9 x 1.2 m, top at z = 0 -->
     <geom name="table" type="box" size="0.45 0.6 0.02" pos="0.25 0 -0.02" material="table" contype="1" conaffinity="3"/>

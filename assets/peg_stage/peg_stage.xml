@@ -10,9 +10,12 @@
   <option timestep="0.002" integrator="implicitfast" cone="elliptic"/>
   <visual>
     <quality offsamples="0" shadowsize="1024"/>
-    <!-- znear 0.003 x extent = 1.3 mm: the shadow map's depth precision follows the near plane, and at
-         the default 0.01 the floor beside the plate and the plate's sides showed dotted shadow acne -->
-    <map znear="0.003"/>
+    <!-- znear 0.003 x extent = 1.3 mm: the camera's near plane, close enough for the tool view.
+         zfar 500 x extent = 211 m: a directional light's shadow map spans [znear, zfar] linearly, and
+         MuJoCo's depth bias is a fixed number of its depth steps; over the default 50 x extent the
+         steps were so fine that the bias vanished and the peg showed dotted shadow acne. A perspective
+         camera's depth precision is set by znear, so the views themselves do not change. -->
+    <map znear="0.003" zfar="500"/>
     <global offwidth="640" offheight="480"/>
     <headlight ambient="0.28 0.28 0.28" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
   </visual>
@@ -50,11 +53,14 @@
   </default>
 
   <worldbody>
-    <!-- key light: a 16 deg spot on the stage (radius ~0.2 m), so the 1024 shadow map's texels are
-         ~0.4 mm on the plate (the 45 deg default stair-stepped the peg's shadow in the tool view).
-         MuJoCo lights per vertex with a hard cut-off at the cone: exponent 60 leaves cos(16 deg)^60 = 9 %
-         there (exponent 6 left 79 %: a bright disc with a jagged rim on the floor). -->
-    <light name="key" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.65 0.65 0.65" cutoff="16" exponent="60" castshadow="true"/>
+    <!-- key light: directional, the one shadow caster; its 1024 shadow map is fitted to each camera's
+         view at every frame (envs/shadow_fit.py), so the tool view's texels are finer than its pixels
+         (the 16 deg spot it replaces gave ~0.4 mm texels on the plate and stair-stepped the peg's
+         shadow there). -->
+    <light name="key" type="directional" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.65 0.65 0.65" castshadow="true"/>
+    <!-- everything that casts a shadow (gantry, carriages, peg, plate): the shadow map covers no more
+         than this (envs/shadow_fit.py) -->
+    <site name="shadow_region" type="box" pos="0 0.03 0.085" size="0.15 0.1 0.11" group="5" rgba="0 0 0 0"/>
     <light name="fill" pos="-0.3 0.2 0.5" dir="0.5 -0.3 -0.8" diffuse="0.25 0.25 0.25" castshadow="false"/>
     <geom name="floor" type="plane" size="0.5 0.5 0.01" pos="0 0 -0.025" material="floor" contype="0" conaffinity="0"/>
 

@@ -7,6 +7,8 @@ the numbers) and ``tests/test_images.py`` (the thresholds of issue 12).
   ``grasp`` the first state where the task's grasp predicate holds, ``end`` the last.
 - *Coverage*: MuJoCo's segmentation rendering gives each pixel's (object id, object type); the
   share of a wrist image covered by that arm's finger bodies, and by the target object.
+- *Shadow edges*: pixels of a flat surface off a reference frame (an 8192 shadow map) by more than
+  ``EDGE_LEVELS``, split into those on the reference's edges and those away from them (stair-steps).
 - *Luma*: ITU-R BT.601 ``Y = 0.299 R + 0.587 G + 0.114 B``; mean over sampled episode frames and
   the shares of near-black (< 10) and near-white (> 245) pixels.
 """
@@ -25,6 +27,8 @@ from envs.registry import get_task
 from experts import make_expert
 
 NEAR_BLACK, NEAR_WHITE = 10, 245
+#: A pixel this many grey levels off a reference frame counts as wrong (:func:`edge_errors`).
+EDGE_LEVELS = 8
 LUMA_WEIGHTS = np.array([0.299, 0.587, 0.114])
 
 Predicate = Callable[[Any], bool]
@@ -210,3 +214,22 @@ def wrist_coverage(renderer: EpisodeRenderer, camera: str) -> dict[str, float]:
         out["fingers_grasp"] = renderer.body_share(camera, grasp, view.fingers)
         out["target_grasp"] = renderer.body_share(camera, grasp, (view.target,))
     return out
+
+
+def edge_errors(frame: np.ndarray, reference: np.ndarray, surface: np.ndarray) -> tuple[float, float]:
+    """Shares of ``surface`` pixels off the reference by > EDGE_LEVELS: away from its edges, and on them.
+
+    A hard shadow edge without anti-aliasing is off by a pixel here and there at any map size; a
+    stair-step is off by its texel, several pixels away from where the reference's edge runs.
+    """
+    ref = luma(reference)
+    across = np.abs(np.diff(ref, axis=1)) > EDGE_LEVELS  # a step between a pixel and the one right of it
+    down = np.abs(np.diff(ref, axis=0)) > EDGE_LEVELS
+    edge = np.zeros(ref.shape, bool)  # both pixels of every step
+    edge[:, :-1] |= across
+    edge[:, 1:] |= across
+    edge[:-1] |= down
+    edge[1:] |= down
+    wrong = (np.abs(luma(frame) - ref) > EDGE_LEVELS) & surface
+    total = max(int(surface.sum()), 1)
+    return float((wrong & ~edge).sum() / total), float((wrong & edge).sum() / total)
