@@ -8,14 +8,13 @@ pixels. A directional light's ``pos`` changes nothing but that box, and ``shadow
 of the GL context read at every render, so before each frame this module moves and shrinks the
 box to what the camera sees: the lighting stays as it is, only the texels get denser.
 
-What the camera sees is found with ``mj_multiRay`` through a grid of its pixels, and the box is
-that, widened by ``MARGIN`` for what lies between the rays, within the scene's ``shadow_region``
-(a box site around everything that casts a shadow: under an orthographic light a shadow lies at
-its caster's light-space position, so no shadow in view is ever left out). The box's size is put
-on a ladder of ``RUNGS_PER_OCTAVE`` steps per halving and its centre on the texel grid, so the
-grid stays fixed in the world while the camera moves (a box that tracked the camera
-continuously would make shadow edges crawl from frame to frame). A wide view gets the region's
-box, the same every frame. Spot and point lights keep the scene's frustum.
+What the camera sees is found with ``mj_multiRay`` through a grid of its pixels, and the box holds
+all of it, widened by ``MARGIN`` and ``PAD_M`` for what lies between the rays. It must: a surface
+in view outside the box is not reliably lit (it reads the map's border and shows dotted acne,
+measured on the peg stage's floor), so a wide view gets a wide box. The box's size is put on a
+ladder of ``RUNGS_PER_OCTAVE`` steps per halving and its centre on the texel grid, so the grid
+stays fixed in the world while the camera moves (a box that tracked the camera continuously
+would make shadow edges crawl from frame to frame). Spot and point lights keep the scene's frustum.
 """
 
 from __future__ import annotations
@@ -29,14 +28,13 @@ import numpy as np
 RAYS_PER_SIDE = 9
 #: Rays ignore geoms farther than this (mj_multiRay skips every non-plane geom for a negative cutoff).
 RAY_CUTOFF_M = 100.0
-#: Headroom over the box that holds every ray hit, for surfaces between the rays.
-MARGIN = 1.25
+#: Headroom over the box that holds every ray hit, for surfaces between the rays: a share and a pad.
+MARGIN = 1.1
+PAD_M = 0.01
 #: Box sizes tried: the scene's (``stat.extent * shadowclip``), halved every this many rungs.
 RUNGS_PER_OCTAVE = 4
 #: Smallest box, as a share of the scene's: finer texels than any camera's pixels only waste depth.
 MIN_SHARE = 1 / 32
-#: A box site of this name bounds where shadows are drawn (a scene without one: wherever a camera looks).
-REGION_SITE = "shadow_region"
 #: The light is placed this far upstream of the nearest point in view, behind every caster over it.
 BACK_M = 3.0
 
@@ -73,18 +71,12 @@ def visible_points(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, a
     return origin + rays[hit] * distances[hit, None]
 
 
-def view_bounds(points: np.ndarray, axes: np.ndarray, region: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """Light-space (side, up) corners of the box over ``points`` widened by ``MARGIN``, within ``region``'s."""
+def view_bounds(points: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Light-space (side, up) corners of the box over ``points``, widened by ``MARGIN`` and ``PAD_M``."""
     flat = points @ axes[1:].T
-    centre, half = (flat.min(axis=0) + flat.max(axis=0)) / 2, (flat.max(axis=0) - flat.min(axis=0)) / 2 * MARGIN
-    low, high = centre - half, centre + half
-    if region is not None:
-        region_flat = region @ axes[1:].T
-        region_low, region_high = region_flat.min(axis=0), region_flat.max(axis=0)
-        low, high = np.maximum(low, region_low), np.minimum(high, region_high)
-        if np.any(low >= high):  # nothing in view casts or takes a shadow: keep the region's box
-            low, high = region_low, region_high
-    return low, high
+    centre = (flat.min(axis=0) + flat.max(axis=0)) / 2
+    half = (flat.max(axis=0) - flat.min(axis=0)) / 2 * MARGIN + PAD_M
+    return centre - half, centre + half
 
 
 def ladder_half(needed_m: float, scene_half_m: float) -> float:
@@ -100,17 +92,6 @@ def box_origin(low: np.ndarray, high: np.ndarray, start_m: float, axes: np.ndarr
     return axes[0] * start_m + axes[1] * centre[0] + axes[2] * centre[1]
 
 
-def region_corners(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray | None:
-    """World corners of the scene's ``shadow_region`` box site, or None if it has none."""
-    try:
-        site = model.site(REGION_SITE).id
-    except KeyError:
-        return None
-    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
-    local = signs * model.site_size[site]
-    return data.site_xpos[site] + local @ data.site_xmat[site].reshape(3, 3).T
-
-
 def fit_shadow_box(renderer: mujoco.Renderer, data: mujoco.MjData, camera: str) -> None:
     """Centre and size ``renderer``'s directional shadow boxes on what ``camera`` sees; call after ``update_scene``."""
     model, scene, context = renderer.model, renderer.scene, renderer._mjr_context  # no public context handle
@@ -121,9 +102,8 @@ def fit_shadow_box(renderer: mujoco.Renderer, data: mujoco.MjData, camera: str) 
     points = visible_points(model, data, model.camera(camera).id, renderer.width / renderer.height)
     if len(points) == 0:
         return
-    region = region_corners(model, data)
     axes = [light_axes(np.asarray(light.dir, float)) for light in casters]
-    bounds = [view_bounds(points, a, region) for a in axes]
+    bounds = [view_bounds(points, a) for a in axes]
     needed = max(float(np.max(high - low)) / 2 for low, high in bounds)
     half = ladder_half(needed, model.stat.extent * model.vis.map.shadowclip)
     texel = 2 * half / (context.shadowSize - 2)  # the map's one-texel border is never drawn

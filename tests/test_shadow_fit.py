@@ -91,22 +91,11 @@ def test_the_box_moves_in_whole_texels():
     rng = np.random.default_rng(0)
     points = rng.uniform(-0.1, 0.1, (20, 3)) + [0.25, 0.0, 0.0]
     texel = 0.0004
-    origin = shadow_fit.box_origin(*shadow_fit.view_bounds(points, axes, None), 0.0, axes, texel)
+    origin = shadow_fit.box_origin(*shadow_fit.view_bounds(points, axes), 0.0, axes, texel)
     for shift in rng.uniform(-0.003, 0.003, (10, 3)):
-        moved = shadow_fit.box_origin(*shadow_fit.view_bounds(points + shift, axes, None), 0.0, axes, texel)
+        moved = shadow_fit.box_origin(*shadow_fit.view_bounds(points + shift, axes), 0.0, axes, texel)
         in_texels = (moved - origin) @ axes[1:].T / texel
         np.testing.assert_allclose(in_texels, np.round(in_texels), atol=1e-6)
-
-
-def test_a_view_wider_than_the_region_gets_the_regions_box():
-    axes = shadow_fit.light_axes(np.array([0.0, 0.0, -1.0]))
-    region = np.array(np.meshgrid([-0.5, 0.5], [-0.3, 0.3], [0.0, 0.4])).reshape(3, -1).T
-    wide = np.random.default_rng(1).uniform(-2, 2, (50, 3))
-    low, high = shadow_fit.view_bounds(wide, axes, region)
-    np.testing.assert_allclose(sorted(high - low), [0.6, 1.0])
-    close = np.array([[0.1, 0.1, 0.0], [0.12, 0.13, 0.0]])
-    low, high = shadow_fit.view_bounds(close, axes, region)
-    assert np.all(high - low < 0.05)
 
 
 def test_the_ladder_gives_the_next_rung_up():

@@ -12,11 +12,11 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
-    <!-- 1536 shadow map, fitted to each camera's view at every frame (envs/shadow_fit.py): the top
-         view's box is the table, the wrist views' a few centimetres around the gripper. The scene-wide
-         map it replaces (1024 over 0.6 of a 24 deg spot, 0.8 mm texels) stair-stepped the gripper's
-         shadow in 5 px steps in the wrist views. -->
+    <!-- 1536 shadow map over 0.4 of the key light's 30 deg cone (a 0.68 m square on the table, the
+         workspace): 0.44 mm texels. At 1024 over 0.6 of 24 deg (0.8 mm) the gripper's shadow stair-stepped
+         in 5 px steps in the wrist views; 2048 is smoother still but costs 1.45x per frame, 1536 1.2x. -->
     <quality offsamples="0" shadowsize="1536"/>
+    <map shadowscale="0.4"/>
     <global offwidth="640" offheight="480" azimuth="90" elevation="-30"/>
     <headlight ambient="0.32 0.32 0.32" diffuse="0.35 0.35 0.35" specular="0 0 0"/>
   </visual>
@@ -34,14 +34,11 @@
   </asset>
 
   <worldbody>
-    <!-- key light over the table, the one shadow caster: directional, so that its shadow map can
-         follow each camera (envs/shadow_fit.py). The 30 deg spot it replaces had to end its cone in
-         the dark (MuJoCo lights per vertex with a hard cut-off) to hide a jagged disc on the floor;
-         a directional light has no cone. Fill from the front. -->
-    <light name="top" type="directional" pos="0 0.6 1.6" dir="0 0 -1" diffuse="0.6 0.6 0.6" castshadow="true"/>
-    <!-- everything that casts a shadow (table, cage, arms, props): the shadow map covers no more than
-         this (envs/shadow_fit.py), so the top view's texels (~0.9 mm) stay below its pixels -->
-    <site name="shadow_region" type="box" pos="0 0.6 0.1" size="0.625 0.4 0.9" group="5" rgba="0 0 0 0"/>
+    <!-- key light over the table, the one shadow caster. MuJoCo lights per vertex with a hard cone
+         cut-off, so the cone's edge must already be dark: exponent 30 leaves cos(30 deg)^30 = 1.3 % there
+         (the old 24 deg / exponent 8 cone ended at 49 %: a bright, jagged disc on the floor in the top view);
+         half intensity at 12 deg, so the table's corners are dimmer than its centre. Fill from the front. -->
+    <light name="top" pos="0 0.6 1.6" dir="0 0 -1" diffuse="0.6 0.6 0.6" cutoff="30" exponent="30" castshadow="true"/>
     <light name="fill" pos="0 -0.6 1.0" dir="0 0.6 -0.8" diffuse="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="2 2 0.05" pos="0 0.6 -0.75" material="floor" contype="0" conaffinity="0"/>
 

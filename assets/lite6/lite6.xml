@@ -86,9 +86,6 @@
          spent ~0.7 mm over the workspace and stair-stepped the arm's shadow in 3-5 px steps. The
          headlight fills the rest (a second light costs ~15 % more per frame, measured). -->
     <light name="sun" type="directional" pos="0.3 -0.4 1.6" dir="-0.05 0.4 -1.6" diffuse="0.75 0.75 0.75" castshadow="true"/>
-    <!-- everything that casts a shadow (table and legs, arm, cube): the shadow map covers no more than
-         this (envs/shadow_fit.py), so the side view's texels (~1.5 mm) stay below its pixels -->
-    <site name="shadow_region" type="box" pos="0.25 0 -0.07" size="0.45 0.6 0.67" group="5" rgba="0 0 0 0"/>
     <geom name="floor" type="plane" size="2 2 0.05" pos="0 0 -0.74" material="floor" contype="0" conaffinity="0"/>
     <!-- table 0.9 x 1.2 m, top at z = 0 -->
     <geom name="table" type="box" size="0.45 0.6 0.02" pos="0.25 0 -0.02" material="table" contype="1" conaffinity="3"/>

@@ -58,9 +58,6 @@
          (the 16 deg spot it replaces gave ~0.4 mm texels on the plate and stair-stepped the peg's
          shadow there). -->
     <light name="key" type="directional" pos="0.25 -0.35 0.6" dir="-0.4 0.55 -0.75" diffuse="0.65 0.65 0.65" castshadow="true"/>
-    <!-- everything that casts a shadow (gantry, carriages, peg, plate): the shadow map covers no more
-         than this (envs/shadow_fit.py) -->
-    <site name="shadow_region" type="box" pos="0 0.03 0.085" size="0.15 0.1 0.11" group="5" rgba="0 0 0 0"/>
     <light name="fill" pos="-0.3 0.2 0.5" dir="0.5 -0.3 -0.8" diffuse="0.25 0.25 0.25" castshadow="false"/>
     <geom name="floor" type="plane" size="0.5 0.5 0.01" pos="0 0 -0.025" material="floor" contype="0" conaffinity="0"/>
 
