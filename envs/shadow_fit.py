@@ -28,6 +28,8 @@ import numpy as np
 RAYS_PER_SIDE = 9
 #: Rays ignore geoms farther than this (mj_multiRay skips every non-plane geom for a negative cutoff).
 RAY_CUTOFF_M = 100.0
+#: Geom groups the rays see: those MuJoCo draws by default (mjvOption.geomgroup), not collision-only ones.
+VISIBLE_GROUPS = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
 #: Headroom over the box that holds every ray hit, for surfaces between the rays: a share and a pad.
 MARGIN = 1.1
 PAD_M = 0.01
@@ -65,7 +67,7 @@ def visible_points(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, a
     rays = _camera_rays(model, data, camera_id, aspect)
     geom_ids = np.zeros(len(rays), dtype=np.int32)
     distances = np.zeros(len(rays))
-    mujoco.mj_multiRay(model, data, origin, rays.ravel(), None, True, -1, geom_ids, distances, None, len(rays),
+    mujoco.mj_multiRay(model, data, origin, rays.ravel(), VISIBLE_GROUPS, True, -1, geom_ids, distances, None, len(rays),
                        RAY_CUTOFF_M)
     hit = geom_ids >= 0
     return origin + rays[hit] * distances[hit, None]
@@ -99,13 +101,15 @@ def fit_shadow_box(renderer: mujoco.Renderer, data: mujoco.MjData, camera: str) 
                if scene.lights[i].castshadow and scene.lights[i].type == mujoco.mjtLightType.mjLIGHT_DIRECTIONAL]
     if not casters:
         return
+    scene_half = model.stat.extent * model.vis.map.shadowclip
     points = visible_points(model, data, model.camera(camera).id, renderer.width / renderer.height)
-    if len(points) == 0:
+    if len(points) == 0:  # only sky in view: the scene's box, not the one the last camera left
+        context.shadowClip = scene_half
         return
     axes = [light_axes(np.asarray(light.dir, float)) for light in casters]
     bounds = [view_bounds(points, a) for a in axes]
     needed = max(float(np.max(high - low)) / 2 for low, high in bounds)
-    half = ladder_half(needed, model.stat.extent * model.vis.map.shadowclip)
+    half = ladder_half(needed, scene_half)
     texel = 2 * half / (context.shadowSize - 2)  # the map's one-texel border is never drawn
     for light, light_axes_, (low, high) in zip(casters, axes, bounds):
         start = float(np.min(points @ light_axes_[0])) - BACK_M  # upstream of every caster over the view
