@@ -9,7 +9,8 @@ Before each draw the model is put back to its compiled (nominal) values, so noth
 Groups (ranges are module constants below):
 
 - ``light``: every light's position, direction and diffuse intensity; the headlight's ambient and
-  diffuse intensity.
+  diffuse intensity. (A directional light's position only places its shadow map, which
+  ``envs.shadow_fit`` sets per frame, so for the Lite6 and peg-stage key lights it changes nothing.)
 - ``color``: every material's and every material-less visible geom's RGB (per-channel gain and
   overall brightness).
 - ``texture``: every 2-D texture is replaced by a procedural pattern (checker, stripes or noise)
