@@ -54,7 +54,7 @@ def main() -> None:
     parser.add_argument("--surfaces", default="table,floor", help="flat geoms whose pixels are compared")
     parser.add_argument("--shadowsize", default="scene", help="comma-separated map sizes, or 'scene'")
     parser.add_argument("--shadowscale", default="scene", help="comma-separated frustum scales, or 'scene'")
-    parser.add_argument("--fit", default="on", help="fit the shadow frustum to each view: on, off or on,off")
+    parser.add_argument("--fit", default="on", help="fit the shadow map to each view (envs.shadow_fit): on, off or on,off")
     parser.add_argument("--out-dir", type=Path, default=None)
     args = parser.parse_args()
 
@@ -70,7 +70,7 @@ def main() -> None:
     reference, seg, _ = render_option(episode, size, cameras, REFERENCE_SHADOWSIZE, None, fit=True)
 
     print(f"task {args.task}: scene shadowsize {scene_size}, shadowscale {scene_scale:.2f}; reference map "
-          f"{REFERENCE_SHADOWSIZE} at the scene's frustum; error on {args.surfaces} pixels, start/grasp/end")
+          f"{REFERENCE_SHADOWSIZE} (fitted to each view); errors on {args.surfaces} pixels, start/grasp/end")
     rows = []
     options = itertools.product(parse(args.shadowsize, int), parse(args.shadowscale, float), args.fit.split(","))
     for shadowsize, shadowscale, fit in options:
