@@ -25,6 +25,11 @@ class UnknownCameraError(ConfigError):
     """A camera with no stored frames; the message lists the stored ones."""
 
 
+class ProcessDiedError(DatagenError):
+    """A worker or expert process died (killed, out of memory, crashed). Not a user error: the CLI
+    prints it as one line but exits 1; the store keeps every episode committed before it."""
+
+
 class ViewerError(DatagenError):
     """The rerun viewer could not be spawned, served or written to."""
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from datagen.errors import ProcessDiedError
 from datagen.pipeline.ahead import ExpertProcess, renders_lightly
 from datagen.pipeline.attempt import RolloutRunner
 from datagen.pipeline.config import GenerationConfig, recording_env
@@ -49,7 +50,7 @@ def test_a_killed_expert_process_is_an_error_not_a_hang():
     try:
         expert.next_rollout()
         os.kill(expert.pid, signal.SIGKILL)
-        with pytest.raises(RuntimeError, match="expert process exited"):
+        with pytest.raises(ProcessDiedError, match="expert process exited"):
             for _ in range(10):  # what it sent before dying may still be queued
                 expert.next_rollout()
     finally:

@@ -364,3 +364,44 @@ def test_readers_during_a_run_see_only_committed_episodes(run_reference, tmp_pat
     assert len(seen) >= 3
     for index, actions in seen.items():  # every episode a reader saw is the one that stayed
         np.testing.assert_array_equal(final.get_episode(index, ["action"])["action"], actions)
+
+
+def worker_pids(parent: int) -> list[int]:
+    """The pool's worker processes: the parent's multiprocessing-spawn children (not its resource tracker)."""
+    children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
+    workers = []
+    for child in children:
+        try:
+            cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+        except FileNotFoundError:
+            continue
+        if b"spawn_main" in cmdline:
+            workers.append(int(child))
+    return workers
+
+
+def committed_episodes(path: Path) -> int:
+    """Episodes committed so far (0 while the store does not exist yet)."""
+    try:
+        return int(zarr.open_group(str(path), mode="r")["meta/episode_ends"].shape[0])
+    except (FileNotFoundError, KeyError, ValueError):
+        return 0
+
+
+def test_a_killed_worker_is_one_error_line_and_resume_finishes_the_store(tmp_path):
+    path = tmp_path / "s.zarr"
+    run = ("run", "-t", "pusht", "--cameras", "none", "-n", "100", "--workers", "2", "--seed", "5", "-o", str(path))
+    writer = datagen(*run)
+    deadline = time.monotonic() + 120
+    while committed_episodes(path) == 0 and writer.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    workers = worker_pids(writer.pid)
+    assert workers and writer.poll() is None, "no worker to kill"
+    os.kill(workers[0], signal.SIGKILL)
+    _, stderr = writer.communicate(timeout=120)
+    assert writer.returncode == 1, stderr
+    errors = [line for line in stderr.splitlines() if line.startswith("datagen: error:")]
+    assert len(errors) == 1 and "a worker process died" in errors[0] and "--resume" in errors[0], stderr
+    assert "Traceback" not in stderr
+    run_cli(*run, "--resume", check=True)
+    assert committed_episodes(path) == 100

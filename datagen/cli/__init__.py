@@ -15,7 +15,7 @@ from typing import Any, Optional
 import typer
 from rich.console import Console
 
-from datagen.errors import ConfigError, DatagenError
+from datagen.errors import ConfigError, DatagenError, ProcessDiedError
 from envs.errors import TaskConfigError
 
 app = typer.Typer(
@@ -72,6 +72,9 @@ def main() -> None:
     """Console entry point: user errors become one line on stderr and exit code 2."""
     try:
         app()
+    except ProcessDiedError as exc:  # a crash, not the user's doing: exit 1, but one line, not a traceback
+        print(f"datagen: error: {exc}", file=sys.stderr)
+        sys.exit(1)
     except (DatagenError, TaskConfigError) as exc:  # anything else is a bug: traceback, exit 1
         print(f"datagen: error: {exc}", file=sys.stderr)
         sys.exit(2)

@@ -28,6 +28,7 @@ from typing import BinaryIO
 
 import gymnasium as gym
 
+from datagen.errors import ProcessDiedError
 from datagen.pipeline.attempt import GenerationConfig, RolloutRunner
 from datagen.pipeline.rollout import Rollout
 
@@ -106,7 +107,8 @@ class ExpertProcess:
             raise payload
         self._inbox.put(_EOF)  # a later call gets the same answer
         code = self._process.wait()
-        raise RuntimeError(f"the expert process exited (code {code}) without sending the next rollout")
+        raise ProcessDiedError(f"the expert process exited (code {code}) without sending the next rollout; the "
+                               "store keeps every episode committed before it: rerun with --resume to go on")
 
     def close(self) -> None:
         """Stop the expert (it holds no files: what it computed ahead is simply dropped)."""

@@ -14,9 +14,10 @@ import itertools
 import multiprocessing
 import os
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Iterator, Protocol, Sequence
 
-from datagen.errors import ConfigError
+from datagen.errors import ConfigError, ProcessDiedError
 from datagen.pipeline.ahead import ExpertProcess, renders_lightly, usable_cores
 from datagen.pipeline.attempt import AttemptResult, AttemptRunner, GenerationConfig
 from datagen.pipeline.sinks import EpisodeSink
@@ -122,7 +123,12 @@ def _iter_processes(runner_class: type, runner_args: tuple, jobs: Iterator[int],
         for job in itertools.islice(jobs, IN_FLIGHT_PER_WORKER * workers):
             pending.append(pool.submit(_run_in_worker, job))
         while pending:
-            result = pending.popleft().result()
+            try:
+                result = pending.popleft().result()
+            except BrokenProcessPool:
+                raise ProcessDiedError(
+                    "a worker process died (killed, out of memory or crashed); the store keeps every episode "
+                    "committed before it: rerun with --resume to go on") from None
             for job in itertools.islice(jobs, 1):
                 pending.append(pool.submit(_run_in_worker, job))
             yield result
