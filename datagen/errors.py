@@ -29,6 +29,9 @@ class ProcessDiedError(DatagenError):
     """A worker or expert process died (killed, out of memory, crashed). Not a user error: the CLI
     prints it as one line but exits 1; the store keeps every episode committed before it."""
 
+    def __init__(self, what: str) -> None:
+        super().__init__(f"{what}; the store keeps every episode committed before it: rerun with --resume to go on")
+
 
 class ViewerError(DatagenError):
     """The rerun viewer could not be spawned, served or written to."""

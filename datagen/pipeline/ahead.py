@@ -107,8 +107,7 @@ class ExpertProcess:
             raise payload
         self._inbox.put(_EOF)  # a later call gets the same answer
         code = self._process.wait()
-        raise ProcessDiedError(f"the expert process exited (code {code}) without sending the next rollout; the "
-                               "store keeps every episode committed before it: rerun with --resume to go on")
+        raise ProcessDiedError(f"the expert process exited (code {code}) without sending the next rollout")
 
     def close(self) -> None:
         """Stop the expert (it holds no files: what it computed ahead is simply dropped)."""

@@ -126,9 +126,7 @@ def _iter_processes(runner_class: type, runner_args: tuple, jobs: Iterator[int],
             try:
                 result = pending.popleft().result()
             except BrokenProcessPool:
-                raise ProcessDiedError(
-                    "a worker process died (killed, out of memory or crashed); the store keeps every episode "
-                    "committed before it: rerun with --resume to go on") from None
+                raise ProcessDiedError("a worker process died (killed, out of memory or crashed)") from None
             for job in itertools.islice(jobs, 1):
                 pending.append(pool.submit(_run_in_worker, job))
             yield result

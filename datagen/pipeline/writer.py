@@ -60,8 +60,10 @@ class BackgroundWriter:
                         self._commit_pending()
                     self._abort()
                     return
-                if self._error is None:
-                    self._handle(*item) if item is not None else self._commit_pending()
+                if self._error is None and item is None:
+                    self._commit_pending()
+                elif self._error is None:
+                    self._handle(*item)
             except BaseException as exc:  # handed to the main thread, which raises it
                 self._error = exc
             finally:
