@@ -25,15 +25,11 @@ import numpy as np
 from gymnasium import spaces
 
 import assets
-from envs.aloha_state import (
-    AlohaInsertionState,
-    AlohaState,  # noqa: F401  (experts import the states from here too)
-    AlohaTransferState,
-    InsertionContacts,
-    TransferContacts,
-)
+from envs.aloha_socket import ACT_CLEARANCE_M, MIN_CLEARANCE_M, PEG_HALF_M, SocketGeometry, tip_in_socket
+from envs.aloha_state import AlohaInsertionState, AlohaTransferState, InsertionContacts, TransferContacts
 from envs.appearance import DistractorArea
 from envs.base import MujocoTaskEnv
+from envs.errors import TaskConfigError
 from envs.randomization import PhysicsScope
 from envs.registry import TaskSpec, WristCamera, register_task
 from envs.state import ArmState, Pose, pose_names
@@ -57,9 +53,8 @@ GRIPPER_BOUND_SLACK = 1.0  # normalised units (~4 cm of finger travel: a pad jam
 
 # Props (m); sizes must match assets/aloha/insertion.xml and transfer_cube.xml.
 BOX_HALF_M = 0.02
-PEG_HALF_M = np.array([0.06, 0.01, 0.01])
-SOCKET_HALF_M = np.array([0.06, 0.022, 0.022])  # outer
-SOCKET_CAVITY_HALF_M = np.array([0.06, 0.018, 0.018])  # inner opening, along the socket's x axis
+SOCKET_HALF_M = SocketGeometry(ACT_CLEARANCE_M).outer_half  # the file's socket (``clearance_m`` default)
+SOCKET_CAVITY_HALF_M = SocketGeometry(ACT_CLEARANCE_M).cavity_half  # opening, along the socket's x axis
 SOCKET_GEOMS = ("socket_bottom", "socket_top", "socket_left", "socket_right")
 # ACT spawn ranges (x range, y range); fixed mode uses their centres. Props rest on the table.
 BOX_SPAWN = ((0.0, 0.2), (0.4, 0.6))
@@ -258,6 +253,19 @@ class AlohaInsertionEnv(AlohaEnv):
     randomization_physics = PhysicsScope(bodies=("peg", "socket"))
     environment_state_names = pose_names("peg") + pose_names("socket")
 
+    def __init__(self, *args: Any, clearance_m: float = ACT_CLEARANCE_M, **kwargs: Any) -> None:
+        """``clearance_m``: gap between the peg and each socket wall (default ACT's 8 mm; real fits ~1-2 mm)."""
+        if not MIN_CLEARANCE_M <= clearance_m <= ACT_CLEARANCE_M:
+            raise TaskConfigError(f"clearance_m must be in [{MIN_CLEARANCE_M}, {ACT_CLEARANCE_M}] m, got {clearance_m}")
+        self.socket_geometry = SocketGeometry(float(clearance_m))
+        super().__init__(*args, **kwargs)
+
+    def _build_spec(self) -> mujoco.MjSpec:
+        spec = build_spec(self.task_xml)
+        if self.socket_geometry.clearance_m != ACT_CLEARANCE_M:  # the file's walls otherwise: same bytes
+            self.socket_geometry.apply(spec)
+        return spec
+
     def _setup_props(self) -> None:
         m = self.model
         self._peg = (m.geom("peg").id,)
@@ -268,7 +276,7 @@ class AlohaInsertionEnv(AlohaEnv):
         peg_xy = self._spawn_xy(rng, PEG_SPAWN)
         socket_xy = self._spawn_xy(rng, SOCKET_SPAWN)
         self._set_free_pose("peg", np.array([*peg_xy, PEG_HALF_M[2]]))
-        self._set_free_pose("socket", np.array([*socket_xy, SOCKET_HALF_M[2]]))
+        self._set_free_pose("socket", np.array([*socket_xy, self.socket_geometry.outer_half[2]]))
 
     def environment_state(self) -> np.ndarray:
         """Peg then socket pose: position (m) and quaternion (w x y z)."""
@@ -278,21 +286,11 @@ class AlohaInsertionEnv(AlohaEnv):
     def peg_tip_in_socket(self) -> np.ndarray:
         """Position (m) of the peg end nearer the socket centre, in the socket's frame."""
         peg, socket = self.body_pose("peg"), self.body_pose("socket")
-        peg_pos, peg_quat, socket_pos, socket_quat = peg.pos, peg.quat, socket.pos, socket.quat
-        peg_axis = np.empty(3)
-        mujoco.mju_rotVecQuat(peg_axis, np.array([PEG_HALF_M[0], 0.0, 0.0]), peg_quat)
-        inverse = np.empty(4)
-        mujoco.mju_negQuat(inverse, socket_quat)
-        ends = []
-        for sign in (1.0, -1.0):
-            local = np.empty(3)
-            mujoco.mju_rotVecQuat(local, peg_pos + sign * peg_axis - socket_pos, inverse)
-            ends.append(local)
-        return min(ends, key=lambda p: abs(p[0]))
+        return tip_in_socket(peg.pos, peg.quat, socket.pos, socket.quat)
 
     def peg_inside_socket(self) -> bool:
         """Whether the peg's leading end lies inside the socket's cavity."""
-        return bool(np.all(np.abs(self.peg_tip_in_socket()) <= SOCKET_CAVITY_HALF_M))
+        return bool(np.all(np.abs(self.peg_tip_in_socket()) <= self.socket_geometry.cavity_half))
 
     def contacts(self) -> InsertionContacts:
         """The task's contacts now."""
@@ -403,6 +401,7 @@ class AlohaTransferCubeEnv(AlohaEnv):
 register_task(TaskSpec(
     "insertion", "datagen/AlohaInsertion-v0", AlohaInsertionEnv, max_episode_steps=400,
     robot="ALOHA: two ViperX-300 arms, peg into socket", expert="experts.aloha:AlohaInsertionExpert",
+    expert_options={"socket_sigma_m": 0.0}, task_options={"clearance_m": ACT_CLEARANCE_M},
     description="Insert the peg into the socket.", robot_type="aloha", act_task_prefixes=("sim_insertion",),
     wrist_cameras={"left_wrist": wrist_camera("left", "socket", "left_touch_socket"),
                    "right_wrist": wrist_camera("right", "peg", "right_touch_peg")},

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from envs.aloha_socket import SOCKET_MOUTH_X_M
 from envs.state import ArmState, Pose, TaskState
 
 
@@ -42,6 +43,11 @@ class AlohaInsertionState(AlohaState):
     peg_tip_in_socket: np.ndarray
     contacts: InsertionContacts
     stage: int
+
+    @property
+    def tip_depth(self) -> float:
+        """How far (m) the peg's tip is past the socket's mouth (negative: still outside)."""
+        return float(SOCKET_MOUTH_X_M - self.peg_tip_in_socket[0])
 
 
 @dataclass(frozen=True)

@@ -368,6 +368,7 @@ class Lite6PegInsertionSideEnv(Lite6Robot, MujocoTaskEnv):
 register_task(TaskSpec("lite6_peg_side", "datagen/Lite6PegInsertionSide-v0", Lite6PegInsertionSideEnv,
                        max_episode_steps=300, robot="xArm Lite6 + pneumatic gripper, side peg insertion (ManiSkill)",
                        expert="experts.lite6_peg_side:Lite6PegSideExpert", expert_options={"hole_sigma_m": 0.0},
+                       task_options={"clearance_m": CLEARANCE_M},
                        description="Grasp the peg and insert it sideways into the hole in the box.",
                        robot_type="lite6", grasped=attrgetter("grasped"),
                        wrist_cameras={"hand": WristCamera(FINGER_BODIES, "peg", attrgetter("grasped"))}))

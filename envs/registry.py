@@ -67,6 +67,8 @@ class TaskSpec:
     expert: str  # "module:Class" of the scripted expert, imported only by whoever runs it
     #: Default keyword arguments of the expert; ``--expert-option key=value`` overrides them.
     expert_options: Mapping[str, Any] = field(default_factory=dict)
+    #: Keyword options of the env constructor and their defaults; ``--task-option key=value`` sets them.
+    task_options: Mapping[str, Any] = field(default_factory=dict)
     #: One sentence saying what success is: the LeRobot task string of every exported frame.
     description: str = ""
     #: LeRobot's ``robot_type`` (``info.json``), e.g. "aloha"; None when there is no such robot.

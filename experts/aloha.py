@@ -21,17 +21,9 @@ import numpy as np
 from gymnasium import spaces
 from mink.lie import SE3, SO3
 
-from envs.aloha import (
-    ARM_JOINTS,
-    PEG_HALF_M,
-    SCENE_XML,
-    SIDES,
-    START_ARM_POSE,
-    AlohaInsertionState,
-    AlohaState,
-    AlohaTransferState,
-    build_spec,
-)
+from envs.aloha import ARM_JOINTS, PEG_HALF_M, SCENE_XML, SIDES, START_ARM_POSE, build_spec
+from envs.aloha_socket import SOCKET_MOUTH_X_M
+from envs.aloha_state import AlohaInsertionState, AlohaState, AlohaTransferState
 from envs.base import qpos_indices
 from envs.state import ArmState, Pose
 from experts.arm import ArmExpert
@@ -62,10 +54,18 @@ APART_M = 0.04  # ... and both hands move this far apart in x (ACT's scripted ha
 SOCKET_HOLD = np.array([-0.08, 0.5, 0.2])
 PEG_GRASP_OFFSET_M = 0.03  # right hand holds the peg this far behind its centre (tip stays free)
 SOCKET_GRASP_OFFSET_M = -0.03  # left hand holds the socket on its -x half
-SOCKET_MOUTH_X_M = 0.06  # the socket's +x mouth in its own frame
 PRE_INSERT_GAP_M = 0.03  # peg tip this far outside the mouth before inserting
 PEG_STANDBY_GAP_M = 0.06  # where the peg waits (tip this far from the planned mouth) until the socket is held
 INSERT_TIP_X_M = 0.034  # insert until the tip would be here in the socket frame (pin end at 0.04)
+MAX_SOCKET_SIGMA_M = 0.005
+SOCKET_ESTIMATE_TAG = 0x50C7  # separates the socket estimate's draws from every other stream of the seed
+# An estimate off by more than this many sigmas is clipped: the peg would pass beside the socket
+# instead of meeting its rim, which a camera estimate that far off would not be trusted to do.
+ESTIMATE_CLIP_SIGMAS = 2.5
+# The second look is taken with the peg at the mouth (both in the wrist camera's view at ~10 cm,
+# not the top camera's ~1 m): its error is this many times smaller.
+CLOSER_LOOK_GAIN = 4.0
+ENTERED_M = 0.005  # a wall touched with the tip less deep than this is the rim: the aim was off
 
 
 def rotation_from_axes(approach: np.ndarray, fingers: np.ndarray) -> SO3:
@@ -312,7 +312,39 @@ class AlohaTransferCubeExpert(AlohaExpert[AlohaTransferState]):
 
 
 class AlohaInsertionExpert(AlohaExpert[AlohaInsertionState]):
-    """Right hand picks the peg, left the socket; meet, align the peg with the socket axis, insert."""
+    """Right hand picks the peg, left the socket; meet, align the peg with the socket axis, insert.
+
+    ``socket_sigma_m`` (option, default 0: the exact socket axis): the peg is aimed at an estimate of
+    the socket's axis off by a normal error of this sigma per axis across it (what a camera's pose
+    estimate gives); when the peg meets the rim or a wall before its tip is in (what contact
+    sensing gives), the hand backs out to the mouth and aims at a new estimate, CLOSER_LOOK_GAIN
+    times more precise (a closer look).
+    """
+
+    def __init__(self, socket_sigma_m: float = 0.0) -> None:
+        super().__init__()
+        if not 0.0 <= socket_sigma_m <= MAX_SOCKET_SIGMA_M:
+            raise ValueError(f"socket_sigma_m must be in [0, {MAX_SOCKET_SIGMA_M}] m, got {socket_sigma_m}")
+        self.socket_sigma_m = float(socket_sigma_m)
+        self.rim_hits = 0  # insertions that met the rim or a wall and backed out
+        self._rng = np.random.default_rng()
+        self._sigma = 0.0
+        self._aim_error = np.zeros(2)
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        """Bind to ``env``; the seed draws the socket estimates (``socket_sigma_m``)."""
+        self._rng = np.random.default_rng([0 if seed is None else int(seed), SOCKET_ESTIMATE_TAG])
+        self._sigma, self.rim_hits = self.socket_sigma_m, 0
+        self._estimate_socket()
+        super().reset(env, seed)
+
+    def _estimate_socket(self) -> None:
+        """A new estimate of the socket axis: its (y, z) error in the socket frame."""
+        if self._sigma > 0:
+            limit = ESTIMATE_CLIP_SIGMAS * self._sigma
+            self._aim_error = np.clip(self._rng.normal(0.0, self._sigma, 2), -limit, limit)
+        else:
+            self._aim_error = np.zeros(2)
 
     def _make_scripts(self, start: dict[str, SE3]) -> dict[str, Script]:
         peg_offset = np.array([PEG_GRASP_OFFSET_M, 0, 0])
@@ -341,7 +373,8 @@ class AlohaInsertionExpert(AlohaExpert[AlohaInsertionState]):
 
         def peg_at(tip_x: float) -> Callable[[AlohaInsertionState], SE3]:
             def target(state: AlohaInsertionState) -> SE3:
-                goal = pose_of(state.socket) @ SE3.from_translation(np.array([tip_x + PEG_HALF_M[0], 0.0, 0.0]))
+                aim = np.array([tip_x + PEG_HALF_M[0], *self._aim_error])  # the estimated axis
+                goal = pose_of(state.socket) @ SE3.from_translation(aim)
                 return self._held_tcp(state, "right", state.peg, goal)
 
             return target
@@ -369,12 +402,18 @@ class AlohaInsertionExpert(AlohaExpert[AlohaInsertionState]):
         return {"left": arm_script(left, start["left"]), "right": arm_script(right, start["right"])}
 
     def _supervise(self, t: float, state: AlohaInsertionState) -> None:
-        """Re-grasp a peg / socket that is back on the table; park the peg while the socket is re-grasped."""
+        """Re-grasp a peg / socket that is back on the table; park the peg while the socket is re-grasped;
+        back out of a rim hit (``socket_sigma_m``)."""
         right, left, c = self.scripts["right"], self.scripts["left"], state.contacts
         peg_lost = c.peg_touch_table and not c.right_touch_peg
         socket_lost = c.socket_touch_table and not c.left_touch_socket
         if right.phase not in ("approach", "descend", "close") and right.elapsed(t) > RETRY_GRACE_S and peg_lost:
             right.goto("approach", t, state)
+        if right.phase == "insert" and self.socket_sigma_m > 0 and c.peg_touch_socket and state.tip_depth < ENTERED_M:
+            self.rim_hits += 1  # the peg met the rim: back out to the mouth, look again, aim again
+            self._sigma /= CLOSER_LOOK_GAIN
+            self._estimate_socket()
+            right.goto("align", t, state)
         if left.phase in ("lift", "hold") and left.elapsed(t) > RETRY_GRACE_S and socket_lost:
             left.goto("approach", t, state)
             if right.phase in ("align", "insert", "hold"):

@@ -34,6 +34,8 @@ RECORD_UNTIL: Any = typer.Option(None, "--record-until", help="success (default:
                                  "run on to the step limit, success still required at the end).")
 EXPERT_OPTION: Any = typer.Option(None, "--expert-option", "-x", help="KEY=VALUE for the expert (repeatable; "
                                   "`datagen list` shows them).")
+TASK_OPTION: Any = typer.Option(None, "--task-option", help="KEY=VALUE for the task's env, e.g. "
+                                "clearance_m=0.002 (repeatable; `datagen list TASK` shows them).")
 
 
 def given_env_options(
@@ -46,6 +48,7 @@ def given_env_options(
     noise: Optional[float] = None,
     record_until: Optional[str] = None,
     expert_option: Optional[list[str]] = None,
+    task_option: Optional[list[str]] = None,
 ) -> dict[str, Any]:
     """``EnvSettings`` keywords of the options given (``--cameras none`` -> no cameras)."""
     given: dict[str, Any] = {
@@ -58,5 +61,6 @@ def given_env_options(
         "noise": noise,
         "record_until": record_until,
         "expert_options": parse_options(expert_option) if expert_option else None,
+        "task_options": parse_options(task_option, "--task-option") if task_option else None,
     }
     return {name: value for name, value in given.items() if value is not None}

@@ -64,6 +64,8 @@ def _task_block(spec, width: int) -> list[str]:
             ("image size", "x".join(map(str, base.image_size))),
             ("expert", options),
         ]
+        if spec.task_options:
+            facts.append(("env", ", ".join(f"{k}={v}" for k, v in spec.task_options.items()) + "  (--task-option)"))
         env.close()
     lines = textwrap.wrap(f"{spec.name}  (gym id {spec.env_id})", width, break_long_words=False,
                           break_on_hyphens=False)
@@ -112,6 +114,7 @@ def run(
     max_attempts: Optional[int] = typer.Option(None, "--max-attempts",
                                                help="Give up after this many attempts (default 10 N + 20)."),
     expert_option: Optional[list[str]] = env_options.EXPERT_OPTION,
+    task_option: Optional[list[str]] = env_options.TASK_OPTION,
     record_until: Optional[str] = env_options.RECORD_UNTIL,
     recipe: Optional[Path] = typer.Option(None, "--recipe", help="Take the options from this TOML (or .json) "
                                           "file, whose keys are this command's options; options given here win."),
@@ -140,7 +143,7 @@ def run(
     check_run_settings(n, workers, backend, max_attempts, pipeline, seed=seed)  # (ray imported: before any output)
     where = location(out) if out else Path("data") / f"{spec.name}.zarr"  # a path or a store URL
     given = env_options.given_env_options(cameras, image_size, mode, image_quality, randomize, depth, noise,
-                                          record_until, expert_option)
+                                          record_until, expert_option, task_option)
     run_options = {k: v for k, v in (("base_seed", seed), ("image_codec", image_codec)) if v is not None}
     existing = EpisodeStore.open(where) if resume and exists(where) else None
     stored = read_header(existing) if existing is not None else None

@@ -59,6 +59,7 @@ def eval_policy(
     noise: Optional[float] = env_options.NOISE,
     record_until: Optional[str] = env_options.RECORD_UNTIL,
     expert_option: Optional[list[str]] = env_options.EXPERT_OPTION,
+    task_option: Optional[list[str]] = env_options.TASK_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Store every rollout (with expert labels) here."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --out store."),
     video: Optional[Path] = typer.Option(None, "--video", help="All rollouts in one captioned mp4."),
@@ -82,7 +83,7 @@ def eval_policy(
         raise ConfigError(f"--n must be at least 1, got {n}")
     check_workers(workers)
     given = env_options.given_env_options(cameras, image_size, mode, image_quality, randomize, depth, noise,
-                                          record_until, expert_option)
+                                          record_until, expert_option, task_option)
     config, base_seed = _rollout_config(spec, policy, policy_arg, obs_type, given, seed, EVAL_BASE_SEED,
                                         record=out is not None)
     check_seeds(base_seed, n, what="rollouts")
@@ -160,6 +161,7 @@ def dagger(
     noise: Optional[float] = env_options.NOISE,
     record_until: Optional[str] = env_options.RECORD_UNTIL,
     expert_option: Optional[list[str]] = env_options.EXPERT_OPTION,
+    task_option: Optional[list[str]] = env_options.TASK_OPTION,
     resume: bool = typer.Option(False, "--resume",
                                 help="Continue a store after a crash (retrains, then finishes the round)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing store."),
@@ -179,7 +181,7 @@ def dagger(
     if episodes < 1:
         raise ConfigError(f"--episodes must be at least 1, got {episodes}")
     given = env_options.given_env_options(cameras, image_size, mode, image_quality, randomize, depth, noise,
-                                          record_until, expert_option)
+                                          record_until, expert_option, task_option)
     config, base_seed = _rollout_config(spec, policy, policy_arg, obs_type, given, seed, DAGGER_BASE_SEED, record=True)
     check_seeds(base_seed, len(betas) * episodes, what="rollouts")
     hook = load_train_hook(train)

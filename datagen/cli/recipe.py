@@ -70,7 +70,7 @@ def as_option(name: str, value: Any) -> Any:
         return ",".join(str(v) for v in value) or "none"
     if name == "image_size" and isinstance(value, list):
         return "x".join(str(v) for v in value)
-    if name == "expert_option":
+    if name in ("expert_option", "task_option"):
         if isinstance(value, dict):
             return [f"{k}={json.dumps(v)}" for k, v in value.items()]
         if isinstance(value, str):
@@ -120,7 +120,7 @@ def typed(params: dict[str, Any]) -> dict[str, Any]:
             value = [] if value.strip().lower() == "none" else [v.strip() for v in value.split(",") if v.strip()]
         elif name == "image_size":
             value = [int(v) for v in str(value).lower().split("x")]
-        elif name == "expert_option":
+        elif name in ("expert_option", "task_option"):
             value = parse_options(value)
         out[name] = value
     out.setdefault("seed", 0)  # the default a new store gets, pinned so the file says it

@@ -158,8 +158,8 @@ def resolve_config(task: str, env_options: Mapping[str, Any], run_options: Mappi
     own settings (``stored``, on resume), with the options given on the command line on top.
 
     On resume, a given option that disagrees with the store is refused (the store would mix two
-    kinds of episodes); options not given are taken from the store. ``expert_options`` given
-    are merged into the stored ones."""
+    kinds of episodes); options not given are taken from the store. ``expert_options`` and
+    ``task_options`` given are merged into the stored ones."""
     if stored is None:
         return GenerationConfig(EnvSettings.for_task(task, **env_options), **run_options)
     if stored.task != task:
@@ -167,8 +167,9 @@ def resolve_config(task: str, env_options: Mapping[str, Any], run_options: Mappi
     recorded = GenerationConfig(EnvSettings.from_header(stored), base_seed=stored.base_seed,
                                 image_codec=stored.image_codec)
     env_options = dict(env_options)
-    if "expert_options" in env_options:
-        env_options["expert_options"] = {**recorded.env.expert_options, **env_options["expert_options"]}
+    for merged in ("expert_options", "task_options"):  # the given ones on top of the stored ones
+        if merged in env_options:
+            env_options[merged] = {**getattr(recorded.env, merged), **env_options[merged]}
     wanted = dataclasses.replace(recorded, env=recorded.env.replace(**env_options), **run_options)
     for name in env_options:
         _refuse_change(where, name, getattr(recorded.env, name), getattr(wanted.env, name))

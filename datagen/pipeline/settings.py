@@ -53,9 +53,15 @@ class EnvSettings:
     record_until: str = "success"
     expert_options: Mapping[str, Any] = field(default_factory=dict)
     noise: float = 0.0  # execution noise sigma (action units); the clean labels are kept
+    #: Options of the task's env constructor (``TaskSpec.task_options``: e.g. a socket's clearance).
+    task_options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        get_task(self.task)  # an unknown task is refused here, with the list of known ones
+        spec = get_task(self.task)  # an unknown task is refused here, with the list of known ones
+        unknown = sorted(set(self.task_options) - set(spec.task_options))
+        if unknown:
+            known = ", ".join(f"{k} (default {v})" for k, v in spec.task_options.items()) or "none"
+            raise ConfigError(f"unknown --task-option {', '.join(unknown)} for task {self.task!r}; it accepts: {known}")
         if self.obs_type not in OBS_TYPES:
             raise ConfigError(f"--obs-type must be one of {', '.join(OBS_TYPES)}, got {self.obs_type!r}")
         if self.mode not in MODES:
@@ -80,6 +86,7 @@ class EnvSettings:
         if self.image_size is not None:
             object.__setattr__(self, "image_size", (int(self.image_size[0]), int(self.image_size[1])))
         object.__setattr__(self, "expert_options", dict(self.expert_options))
+        object.__setattr__(self, "task_options", dict(self.task_options))
 
     @classmethod
     def for_task(cls, task: str, **options: Any) -> EnvSettings:
@@ -92,6 +99,7 @@ class EnvSettings:
         """The settings a store was recorded with (recording observation type)."""
         kwargs = dict(header.env_kwargs)
         size = kwargs.get("image_size")
+        task_options = {k: v for k, v in kwargs.items() if k in get_task(header.task).task_options}
         return cls(
             task=header.task, cameras=header.cameras,
             image_size=tuple(size) if size is not None else None,
@@ -99,6 +107,7 @@ class EnvSettings:
             randomize=tuple(kwargs.get("randomize", ())), rerandomize=tuple(kwargs.get("rerandomize", ())),
             appearance_seed=int(kwargs.get("appearance_seed", 0)), depth=header.depth,
             record_until=header.record_until, expert_options=header.expert_options, noise=header.noise,
+            task_options=task_options,
         )
 
     @property
@@ -125,6 +134,7 @@ class EnvSettings:
             kwargs["image_size"] = list(self.image_size)
         if self.rerandomize:
             kwargs.update(rerandomize=list(self.rerandomize), appearance_seed=self.appearance_seed)
+        kwargs.update(self.task_options)  # only the ones given: default stores keep their keys
         return kwargs
 
     def make_env(self, cameras: Sequence[str] | None = None, obs_type: str | None = None) -> gym.Env:
