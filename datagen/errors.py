@@ -17,6 +17,12 @@ WRITE_REFUSALS = {
 }
 
 
+#: Commands with ``--resume`` (a refused write leaves a store they continue) and with ``--overwrite``
+#: (a refused write may leave a partial output they replace).
+RESUMING_COMMANDS = ("run", "dagger")
+OVERWRITING_COMMANDS = ("merge", "export", "render", "eval")
+
+
 class DatagenError(Exception):
     """Base of every user-facing error of the factory, store and tools."""
 
@@ -53,6 +59,18 @@ class StoreWriteError(DatagenError):
     def __init__(self, what: str, remedy: str = "free space") -> None:
         super().__init__(f"{what}; the store keeps every episode committed before it: {remedy}, "
                          "then rerun with --resume")
+        self.what, self.remedy = what, remedy
+
+    def for_command(self, command: str | None) -> str:
+        """The message as ``datagen COMMAND`` should say it: only ``run`` and ``dagger`` resume; the
+        other commands' outputs are remade by running them again, and their inputs are only read."""
+        if command in RESUMING_COMMANDS or command is None:
+            return str(self)
+        if command == "repair":
+            return (f"{self.what}; the store keeps every committed episode (repair changes nothing it "
+                    f"cannot finish): {self.remedy}, then run datagen repair again")
+        again = f"run datagen {command} again" + (" with --overwrite" if command in OVERWRITING_COMMANDS else "")
+        return f"{self.what}; the stores it reads are unchanged: {self.remedy}, then {again}"
 
     @classmethod
     def refused(cls, doing: str, error: OSError) -> StoreWriteError | None:

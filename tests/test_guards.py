@@ -180,8 +180,9 @@ def test_a_repair_the_file_system_refuses_names_the_error_not_a_corrupt_store(tm
                             capture_output=True, text=True, timeout=300)
     assert result.stdout.count("rc=") == 3, result.stdout + result.stderr
     read_only, full, *_ = [line for line in result.stderr.splitlines() if line.startswith("datagen: error: ")]
-    assert "Read-only file system" in read_only and "make it writable, then rerun with --resume" in read_only
-    assert "No space left on device" in full and "free space, then rerun with --resume" in full
+    assert "Read-only file system" in read_only and "make it writable, then run datagen repair again" in read_only
+    assert "No space left on device" in full and "free space, then run datagen repair again" in full
+    assert "--resume" not in result.stderr  # repair has no --resume: the remedy names what it has
     assert "corrupt" not in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert result.stdout.splitlines()[:2] == ["rc=2", "rc=2"], result.stdout
     assert "trimmed 7 uncommitted rows of data/action" in result.stdout and result.stdout.endswith("rc=0\n")

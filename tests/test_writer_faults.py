@@ -27,6 +27,7 @@ from datagen.pipeline.sinks import Streamed
 from datagen.pipeline.writer import BackgroundWriter
 from datagen.store import durable
 from datagen.store.format import EpisodeStore
+from test_store_crash import assert_same_dataset
 
 TESTS = Path(__file__).resolve().parent
 ATTRS = {"task": "synthetic", "created": "fixed"}
@@ -273,8 +274,10 @@ def _tmpfs_available() -> bool:
 
 @pytest.mark.skipif(not _tmpfs_available(),
                     reason="needs unshare and a mount namespace to mount a small tmpfs")
-def test_a_real_full_tmpfs_is_one_error_line_then_free_space_and_resume_finish_the_store(tmp_path):
-    """The issue's setting: PushT frames on a small tmpfs that fills mid-run (real ENOSPC from the kernel)."""
+def test_a_real_full_tmpfs_is_one_error_line_then_free_space_and_resume_finish_the_store(tmp_path_factory):
+    """The issue's setting: PushT frames on a small tmpfs that fills mid-run (real ENOSPC from the kernel);
+    after freeing space, ``--resume`` ends with the bytes of a run that never met a full disk."""
+    tmp_path, kept = tmp_path_factory.mktemp("tmpfs"), tmp_path_factory.mktemp("kept") / "s.zarr"
     script = f"""
         mount -t tmpfs -o size=4m tmpfs {tmp_path}
         head -c 3000000 /dev/zero > {tmp_path}/ballast
@@ -284,6 +287,7 @@ def test_a_real_full_tmpfs_is_one_error_line_then_free_space_and_resume_finish_t
         {sys.executable} -m datagen run -t pusht -n 12 --seed 4 -o {tmp_path}/s.zarr --resume >/dev/null 2>&1
         echo "resume rc=$?"
         {sys.executable} -m datagen verify {tmp_path}/s.zarr
+        cp -r {tmp_path}/s.zarr {kept}
     """
     result = subprocess.run(["unshare", "--user", "--map-root-user", "--mount", "sh", "-c", script],
                             capture_output=True, text=True, timeout=300)
@@ -292,3 +296,42 @@ def test_a_real_full_tmpfs_is_one_error_line_then_free_space_and_resume_finish_t
     assert len(out) >= 3 and out[1].startswith("datagen: error: ") and "No space left on device" in out[1], out
     assert "free space, then rerun with --resume" in out[1] and out[2] == "resume rc=0", out
     assert any("verified 12/12" in line for line in out), out
+    reference = kept.parent / "reference.zarr"
+    subprocess.run([sys.executable, "-m", "datagen", "run", "-t", "pusht", "-n", "12", "--seed", "4", "-o",
+                    str(reference)], check=True, capture_output=True)
+    assert_same_dataset(kept, reference)
+
+
+def test_the_remedy_names_what_each_command_has():
+    error = StoreWriteError.refused("writing x", OSError(errno.ENOSPC, "No space left on device"))
+    assert error is not None
+    assert error.for_command("run").endswith("free space, then rerun with --resume")
+    assert error.for_command("dagger") == str(error)
+    assert error.for_command("repair").endswith("free space, then run datagen repair again")
+    assert error.for_command("export").endswith("free space, then run datagen export again with --overwrite")
+    assert error.for_command("card").endswith("free space, then run datagen card again")
+    for command in ("repair", "export", "merge", "render", "eval", "card", "video"):
+        assert "--resume" not in error.for_command(command), command
+
+
+@pytest.mark.skipif(not _tmpfs_available(),
+                    reason="needs unshare and a mount namespace to mount a small tmpfs")
+def test_export_and_card_onto_a_read_only_disk_are_one_line_that_names_their_own_remedy(tmp_path):
+    store = tmp_path / "s.zarr"
+    run_cli("run", "-t", "pusht", "-n", "1", "--cameras", "none", "-o", str(store), check=True)
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    script = f"""
+        mount -t tmpfs -o size=4m tmpfs {disk}
+        mount -o remount,ro {disk}
+        {sys.executable} -m datagen export {store} --out {disk}/dp.zarr --format diffusion-policy; echo "rc=$?"
+        {sys.executable} -m datagen card {store} -o {disk}/card; echo "rc=$?"
+    """
+    result = subprocess.run(["unshare", "--user", "--map-root-user", "--mount", "sh", "-c", script],
+                            capture_output=True, text=True, timeout=300)
+    assert result.stdout.splitlines() == ["rc=2", "rc=2"], result.stdout + result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.startswith("datagen: error: ")]
+    assert len(lines) == 2 and "Traceback" not in result.stderr, result.stderr
+    assert "Read-only file system" in lines[0] and lines[0].endswith("then run datagen export again with --overwrite")
+    assert lines[1].endswith("make it writable, then run datagen card again"), lines[1]
+    assert "--resume" not in result.stderr

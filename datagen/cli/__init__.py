@@ -41,6 +41,12 @@ def _exit_code(code: str | int | None) -> str | int | None:
 # ---- end termination signals
 
 
+def _command_name() -> str | None:
+    """The subcommand this process runs (``datagen export ...`` -> "export"), if any."""
+    names = [arg for arg in sys.argv[1:] if not arg.startswith("-")]
+    return names[0] if names else None
+
+
 def main() -> None:
     """Console entry point: user errors become one line on stderr and exit code 2."""
     for signum in (signal.SIGTERM, signal.SIGHUP):
@@ -59,7 +65,8 @@ def main() -> None:
         error = write_failure(exc) if isinstance(exc, (OSError, StoreWriteError)) else exc
         if error is None:  # any other OSError, like anything else, is a bug: traceback, exit 1
             raise
-        print(f"datagen: error: {error}", file=sys.stderr)
+        message = error.for_command(_command_name()) if isinstance(error, StoreWriteError) else error
+        print(f"datagen: error: {message}", file=sys.stderr)
         sys.exit(2)
 
 
