@@ -93,6 +93,13 @@ def test_the_toy_task_exports_with_its_declared_facts(toy_store, tmp_path):
     assert root["data/state"][:].tolist() == store.array("observation.state")[:].tolist()
     assert root.attrs["names"]["state"] == list(spec.state_names)
 
+    export(toy_store, tmp_path / "robomimic.hdf5", "robomimic")
+    with h5py.File(tmp_path / "robomimic.hdf5") as f:
+        assert json.loads(f["data"].attrs["env_args"])["env_name"] == spec.env_id
+        demo = f["data/demo_1"]
+        assert list(demo["actions"].attrs["names"]) == list(spec.action_names)
+        assert {"above_image", "rider_image"} <= set(demo["obs"])
+
 
 def test_the_toy_task_shows_in_the_viewer_with_its_dimension_names(toy_store, tmp_path):
     out = tmp_path / "toy.rrd"
