@@ -1,8 +1,8 @@
 """ALOHA transfer-cube and insertion from camera images and joint angles (no object pose as input),
 with action chunks.
 
-The Lite6 image learner (``lite6_grasp_images``: per-camera CNN -> soft-argmax keypoints, an
-auxiliary cube-position head, a chunk MLP) on the ALOHA layout: ``agent_pos`` is 14 values (per arm,
+The image learner of ``image_chunks`` (per-camera CNN -> soft-argmax keypoints, an auxiliary
+object-position head, a chunk MLP) on the ALOHA layout: ``agent_pos`` is 14 values (per arm,
 left first, 6 joints + gripper opening), the action 14 (per arm 6 joint targets, predicted relative
 to the measured joints, + a gripper command in [0, 1]). The object positions from the store's
 ``observation.environment_state`` (transfer-cube: the cube's x, y, z; insertion: the peg's and the
@@ -22,12 +22,11 @@ eval`` on unseen seeds::
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
-from bench.learners import lite6_grasp_images as core
+from bench.learners import image_chunks as core
 
 ARM_JOINTS = (*range(0, 6), *range(7, 13))  # agent_pos and action dims of the arm joints
 GRIPPERS = [6, 13]
@@ -47,9 +46,6 @@ def peg_and_socket_positions(env_state: np.ndarray) -> np.ndarray:
 class AlohaLayout(core.Layout):
     """ALOHA's 14-D agent_pos and action; grippers are commands in [0, 1]."""
 
-    def describe_error(self, err: np.ndarray) -> str:
-        return f"object position error {1000 * err.mean():.1f} mm"
-
     def command(self, action: np.ndarray) -> np.ndarray:
         action[GRIPPERS] = np.clip(action[GRIPPERS], 0.0, 1.0)
         return action
@@ -64,20 +60,12 @@ LAYOUTS = {
 def load(checkpoint: str, n_action_steps: int | None = None, threads: int = 1) -> core.ImageChunkPolicy:
     """Policy factory for ``datagen eval --policy bench.learners.aloha_images:load`` (either task: they
     act alike; the checkpoint holds the size of its pose target)."""
-    return core.ImageChunkPolicy(checkpoint, n_action_steps, threads, layout=LAYOUTS["transfer_cube"])
+    return core.ImageChunkPolicy(checkpoint, LAYOUTS["transfer_cube"], n_action_steps, threads)
 
 
 def main(argv: list[str] | None = None) -> None:
     """``train --task transfer_cube|insertion ...``: the task picks the training-only pose target."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    task = "transfer_cube"
-    if "--task" in args:
-        at = args.index("--task")
-        task = args[at + 1] if at + 1 < len(args) else ""
-        del args[at:at + 2]
-    if task not in LAYOUTS:
-        raise SystemExit(f"--task must be one of {', '.join(LAYOUTS)}, got {task!r}")
-    core.main(args, LAYOUTS[task], __doc__)
+    core.main(argv, LAYOUTS, __doc__)
 
 
 if __name__ == "__main__":

@@ -161,13 +161,15 @@ def augment(x: torch.Tensor, history: int, shift: int, gen: torch.Generator) -> 
         ci = (dx[:, None] + torch.arange(w)[None])  # (B, w)
         p = torch.gather(p, 2, ri[:, None, :, None].expand(b, c, h, p.shape[3]))
         x = torch.gather(p, 3, ci[:, None, None, :].expand(b, c, h, w))
-    x = x.reshape(b, history, 3, h, w)
+    # Colour jitter on the RGB channels of each frame; a 4th (depth) channel is only shifted.
+    x = x.reshape(b, history, c // history, h, w)
+    rgb, rest = x[:, :, :3], x[:, :, 3:]
     brightness = (torch.rand(b, 1, 1, 1, 1, generator=gen) - 0.5) * 0.2
     contrast = 1.0 + (torch.rand(b, 1, 1, 1, 1, generator=gen) - 0.5) * 0.3
     gain = 1.0 + (torch.rand(b, 1, 3, 1, 1, generator=gen) - 0.5) * 0.15
-    mean = x.mean(dim=(2, 3, 4), keepdim=True)
-    x = ((x - mean) * contrast + mean) * gain + brightness
-    return x.clamp_(0.0, 1.0).reshape(b, c, h, w)
+    mean = rgb.mean(dim=(2, 3, 4), keepdim=True)
+    rgb = (((rgb - mean) * contrast + mean) * gain + brightness).clamp_(0.0, 1.0)
+    return torch.cat([rgb, rest], 2).reshape(b, c, h, w)
 
 
 @torch.no_grad()

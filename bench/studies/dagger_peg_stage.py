@@ -106,6 +106,19 @@ def load(checkpoint: str) -> MLPPolicy:
     return MLPPolicy(model.eval())
 
 
+def grow_bc_store(task: str, out: Path, labelled_steps: int, first_n: int, *run_args: str) -> EpisodeStore:
+    """Expert demos (``datagen run``) into ``out`` until it holds at least ``labelled_steps`` steps:
+    behaviour cloning's data with DAgger's labelling budget."""
+    n = first_n
+    while True:
+        subprocess.run([*CLI, "run", "-t", task, "--n", str(n), "--cameras", "none", "-o", str(out), "--resume",
+                        *run_args], check=True, capture_output=True)
+        store = EpisodeStore.open(out)
+        if store.n_steps >= labelled_steps:
+            return store
+        n += max(1, int(np.ceil((labelled_steps - store.n_steps) / store.episode_lengths().mean())))
+
+
 def evaluate(store: Path, checkpoint: Path, n: int) -> dict:
     torch.save(train(store).state_dict(), checkpoint)
     out = subprocess.run([*CLI, "eval", "-t", "peg_stage", "--policy", f"{HERE}:load", "--policy-arg",
@@ -128,14 +141,7 @@ def main() -> None:
                     "--rounds", str(args.rounds), "--episodes", str(args.episodes), "-o", str(work / "dagger.zarr"),
                     "--overwrite"], check=True, capture_output=True)
     dagger_steps = EpisodeStore.open(work / "dagger.zarr").n_steps
-    n_bc = args.episodes
-    while True:  # grow the BC store until it has as many labelled steps as the DAgger one
-        subprocess.run([*CLI, "run", "-t", "peg_stage", "--n", str(n_bc), "--cameras", "none", "-o",
-                        str(work / "bc.zarr"), "--resume"], check=True, capture_output=True)
-        bc = EpisodeStore.open(work / "bc.zarr")
-        if bc.n_steps >= dagger_steps:
-            break
-        n_bc += max(1, int(np.ceil((dagger_steps - bc.n_steps) / bc.episode_lengths().mean())))
+    bc = grow_bc_store("peg_stage", work / "bc.zarr", dagger_steps, args.episodes)
     rows = {"BC": (work / "bc.zarr", bc.n_episodes, bc.n_steps),
             f"DAgger ({args.rounds - 1} rounds after BC)": (work / "dagger.zarr", args.rounds * args.episodes,
                                                            dagger_steps)}
