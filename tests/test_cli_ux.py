@@ -118,6 +118,10 @@ def test_list_fits_80_columns_and_keeps_every_fact():
         env.close()
     one = run_cli("list", "pusht")
     assert "datagen/PushT-v0" in one.stdout and "insertion" not in one.stdout
+    assert re.search(r"act dims +target_x, target_y$", one.stdout, re.M)  # one task: its dimension names
+    insertion = run_cli("list", "insertion").stdout
+    assert "clearance_m=0.008  (--task-option)" in insertion and "socket_sigma_m=0.0" in insertion
+    assert "socket_qz" in insertion and max(len(line) for line in insertion.splitlines()) <= 80
 
 
 def test_render_renders_only_the_chosen_episodes_with_a_progress_line(stores, tmp_path):

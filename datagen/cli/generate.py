@@ -31,7 +31,7 @@ def list_tasks(task: Optional[str] = typer.Argument(None, help="Only this task."
     for index, spec in enumerate(specs):
         if index:
             out_console.print()
-        for line in _task_block(spec, width):
+        for line in _task_block(spec, width, names=task is not None):
             out_console.print(line, markup=False, highlight=False, soft_wrap=True)
     out_console.print()
     for line in textwrap.wrap("* default camera; every camera renders at the image size (HEIGHTxWIDTH, "
@@ -40,8 +40,9 @@ def list_tasks(task: Optional[str] = typer.Argument(None, help="Only this task."
         out_console.print(line, markup=False, highlight=False, soft_wrap=True)
 
 
-def _task_block(spec, width: int) -> list[str]:
-    """The lines of one task: a head line, then one wrapped line per fact."""
+def _task_block(spec, width: int, names: bool = False) -> list[str]:
+    """The lines of one task: a head line, then one wrapped line per fact (``names``: also the name of
+    every dimension of the state, environment state and action, as the exports label them)."""
     from datagen.pipeline.settings import EnvSettings
     from envs.base import task_env
     from experts import expert_options
@@ -66,6 +67,10 @@ def _task_block(spec, width: int) -> list[str]:
         ]
         if spec.task_options:
             facts.append(("env", ", ".join(f"{k}={v}" for k, v in spec.task_options.items()) + "  (--task-option)"))
+        if names:
+            facts += [(label, ", ".join(dims)) for label, dims in (
+                ("state dims", spec.state_names), ("env dims", spec.environment_state_names),
+                ("act dims", spec.action_names)) if dims]
         env.close()
     lines = textwrap.wrap(f"{spec.name}  (gym id {spec.env_id})", width, break_long_words=False,
                           break_on_hyphens=False)
