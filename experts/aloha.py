@@ -25,6 +25,7 @@ from envs.aloha import ARM_JOINTS, PEG_HALF_M, SCENE_XML, SIDES, START_ARM_POSE,
 from envs.aloha_socket import SOCKET_MOUTH_X_M
 from envs.aloha_state import AlohaInsertionState, AlohaState, AlohaTransferState
 from envs.base import qpos_indices
+from envs.errors import TaskConfigError
 from envs.state import ArmState, Pose
 from experts.arm import ArmExpert
 from experts.ik import FrameSpec, IKSolver
@@ -324,7 +325,7 @@ class AlohaInsertionExpert(AlohaExpert[AlohaInsertionState]):
     def __init__(self, socket_sigma_m: float = 0.0) -> None:
         super().__init__()
         if not 0.0 <= socket_sigma_m <= MAX_SOCKET_SIGMA_M:
-            raise ValueError(f"socket_sigma_m must be in [0, {MAX_SOCKET_SIGMA_M}] m, got {socket_sigma_m}")
+            raise TaskConfigError(f"socket_sigma_m must be in [0, {MAX_SOCKET_SIGMA_M}] m, got {socket_sigma_m}")
         self.socket_sigma_m = float(socket_sigma_m)
         self.rim_hits = 0  # insertions that met the rim or a wall and backed out
         self._rng = np.random.default_rng()

@@ -32,6 +32,7 @@ import numpy as np
 from mink.lie import SE3, SO3
 
 from envs.base import task_env
+from envs.errors import TaskConfigError
 from envs.lite6_peg_side import Lite6PegInsertionSideEnv, PegSideState
 from experts.lite6 import CLOSE_CMD, OPEN_CMD, Lite6ArmExpert, top_down_pose
 from experts.paths import pose_of
@@ -101,7 +102,7 @@ class Lite6PegSideExpert(Lite6ArmExpert[PegSideState]):
     def __init__(self, hole_sigma_m: float = 0.0) -> None:
         super().__init__()
         if not 0.0 <= hole_sigma_m <= 0.01:
-            raise ValueError(f"hole_sigma_m must be in [0, 0.01] m, got {hole_sigma_m}")
+            raise TaskConfigError(f"hole_sigma_m must be in [0, 0.01] m, got {hole_sigma_m}")
         self.hole_sigma_m = float(hole_sigma_m)
         self._seed = 0
 

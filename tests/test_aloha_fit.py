@@ -111,5 +111,9 @@ def test_resume_refuses_another_clearance_and_unknown_options_are_one_line(tight
                      "--task-option", "gap=1")
     assert_one_line_error(result, "unknown --task-option gap")
     assert not (tmp_path / "x.zarr").exists()
+    result = run_cli("run", "-t", "insertion", "-n", "1", "--cameras", "none", "-o", str(tmp_path / "y.zarr"),
+                     "-x", "socket_sigma_m=0.1")
+    assert_one_line_error(result, "socket_sigma_m must be in")
+    assert not (tmp_path / "y.zarr").exists()
     result = run_cli("eval", "-t", "pusht", "-n", "1", "--task-option", "clearance_m=0.002")
     assert_one_line_error(result, "accepts: none")

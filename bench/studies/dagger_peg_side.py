@@ -6,6 +6,8 @@
    expert (beta halves), every visited state labelled by the expert; the hook below retrains on the
    whole store after each round.
 2. ``datagen run``: expert demos until BC has at least as many labelled steps as the DAgger store.
+   Both with DART execution noise (``--noise``, default 0.005 rad): with clean demos the learner
+   loses the peg a few millimetres off them (2/50 from 100 clean demos, 10/50 from 50 DART demos).
 3. The same learner trained on each store, rolled out by ``datagen eval`` on the same unseen seeds.
 
 The learner: ``bench.learners.lite6_grasp``'s action-chunk MLP (joints relative to the measured
@@ -58,6 +60,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10, help="rollouts per DAgger round")
     parser.add_argument("--rounds", type=int, default=4, help="rounds, round 0 being the expert's")
     parser.add_argument("--eval", type=int, default=50, help="unseen evaluation seeds")
+    parser.add_argument("--noise", type=float, default=0.005,
+                        help="DART execution noise on both stores' executed actions (clean labels kept)")
     parser.add_argument("--dir", type=Path, default=None)
     args = parser.parse_args()
     work = args.dir or Path(tempfile.mkdtemp(prefix="dagger-peg-side-"))
@@ -66,10 +70,11 @@ def main() -> None:
     hook = "bench.studies.dagger_peg_side:train_hook"
     subprocess.run([*CLI, "dagger", "-t", TASK, "--policy", "random", "--train", hook,
                     "--rounds", str(args.rounds), "--episodes", str(args.episodes), "--cameras", "none",
+                    "--noise", str(args.noise),
                     "-o", str(work / "dagger.zarr"), "--overwrite"], check=True, capture_output=True)
     dagger_s = time.perf_counter() - start
     dagger_steps = EpisodeStore.open(work / "dagger.zarr").n_steps
-    bc = grow_bc_store(TASK, work / "bc.zarr", dagger_steps, args.episodes)
+    bc = grow_bc_store(TASK, work / "bc.zarr", dagger_steps, args.episodes, "--noise", str(args.noise))
     rows = {"BC": (work / "bc.zarr", bc.n_episodes, bc.n_steps),
             f"DAgger ({args.rounds - 1} rounds after BC)": (work / "dagger.zarr", args.rounds * args.episodes,
                                                            dagger_steps)}

@@ -28,7 +28,7 @@ from datagen.store.format import IMAGE_CODECS, EpisodeStore, chunk_rows
 from datagen.store.header import StoreHeader, read_header
 from datagen.store.sharded import ShardedDataset, is_sharded
 from envs.base import task_env
-from experts import expert_options
+from experts import expert_options, make_expert
 
 #: Share of the available memory one worker's per-episode frame buffers may take.
 FRAME_MEMORY_SHARE = 0.5
@@ -71,7 +71,7 @@ def validate_config(config: GenerationConfig, workers: int = 1, streamed: bool =
         raise ConfigError(f"--seed must be >= 0, got {config.base_seed}")
     if config.image_codec not in IMAGE_CODECS:
         raise ConfigError(f"--image-codec must be one of {', '.join(IMAGE_CODECS)}, got {config.image_codec!r}")
-    expert_options(spec, settings.expert_options)  # refuse unknown options before a store exists
+    make_expert(spec, settings.expert_options)  # refuse unknown or out-of-range options before a store exists
     if settings.cameras:
         check_gl()  # a backend that cannot render would fail at the first frame, after the store exists
     env = settings.recording_env()
