@@ -341,11 +341,8 @@ class AlohaInsertionExpert(AlohaExpert[AlohaInsertionState]):
 
     def _estimate_socket(self) -> None:
         """A new estimate of the socket axis: its (y, z) error in the socket frame."""
-        if self._sigma > 0:
-            limit = ESTIMATE_CLIP_SIGMAS * self._sigma
-            self._aim_error = np.clip(self._rng.normal(0.0, self._sigma, 2), -limit, limit)
-        else:
-            self._aim_error = np.zeros(2)
+        limit = ESTIMATE_CLIP_SIGMAS * self._sigma
+        self._aim_error = np.clip(self._rng.normal(0.0, self._sigma, 2), -limit, limit) if limit else np.zeros(2)
 
     def _make_scripts(self, start: dict[str, SE3]) -> dict[str, Script]:
         peg_offset = np.array([PEG_GRASP_OFFSET_M, 0, 0])
