@@ -19,17 +19,13 @@ Needs torch (``pip install -e '.[learn]'``).
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
-import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
 from bench.learners import lite6_grasp
-from bench.studies.dagger_peg_stage import CLI, grow_bc_store
-from datagen.store import EpisodeStore
+from bench.studies.dagger_peg_stage import CLI, bc_vs_dagger, study_args
 
 TASK = "lite6_peg_side"
 LEARNER = {"relative": True, "hidden": 256, "epochs": 150}
@@ -56,35 +52,10 @@ def evaluate(store: Path, checkpoint: Path, n: int) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--episodes", type=int, default=10, help="rollouts per DAgger round")
-    parser.add_argument("--rounds", type=int, default=4, help="rounds, round 0 being the expert's")
-    parser.add_argument("--eval", type=int, default=50, help="unseen evaluation seeds")
-    parser.add_argument("--noise", type=float, default=0.005,
-                        help="DART execution noise on both stores' executed actions (clean labels kept)")
-    parser.add_argument("--dir", type=Path, default=None)
-    args = parser.parse_args()
-    work = args.dir or Path(tempfile.mkdtemp(prefix="dagger-peg-side-"))
-    work.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    hook = "bench.studies.dagger_peg_side:train_hook"
-    subprocess.run([*CLI, "dagger", "-t", TASK, "--policy", "random", "--train", hook,
-                    "--rounds", str(args.rounds), "--episodes", str(args.episodes), "--cameras", "none",
-                    "--noise", str(args.noise),
-                    "-o", str(work / "dagger.zarr"), "--overwrite"], check=True, capture_output=True)
-    dagger_s = time.perf_counter() - start
-    dagger_steps = EpisodeStore.open(work / "dagger.zarr").n_steps
-    bc = grow_bc_store(TASK, work / "bc.zarr", dagger_steps, args.episodes, "--noise", str(args.noise))
-    rows = {"BC": (work / "bc.zarr", bc.n_episodes, bc.n_steps),
-            f"DAgger ({args.rounds - 1} rounds after BC)": (work / "dagger.zarr", args.rounds * args.episodes,
-                                                           dagger_steps)}
-    print(f"{'data':32s} {'episodes':>8s} {'labelled steps':>14s} {'success':>9s} {'95 % CI':>12s}")
-    for name, (store, episodes, steps) in rows.items():
-        s = evaluate(store, work / f"{store.stem}.pt", args.eval)
-        low, high = s["success_ci95"]
-        print(f"{name:32s} {episodes:8d} {steps:14d} {s['successes']:4d}/{s['n']:<4d} "
-              f"{100 * low:5.1f}-{100 * high:5.1f} %", flush=True)
-    print(f"({time.perf_counter() - start:.0f} s in all, DAgger rounds {dagger_s:.0f} s, data in {work})")
+    noise = {"type": float, "default": 0.005, "help": "DART execution noise on both stores (clean labels kept)"}
+    args = study_args(__doc__.split("\n")[0], 10, "dagger-peg-side-", noise=noise)
+    bc_vs_dagger(TASK, "bench.studies.dagger_peg_side:train_hook", args.dir, args.rounds, args.episodes, args.eval,
+                 evaluate, ("--noise", str(args.noise)))
 
 
 if __name__ == "__main__":

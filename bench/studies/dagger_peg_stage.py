@@ -21,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -127,31 +128,47 @@ def evaluate(store: Path, checkpoint: Path, n: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--episodes", type=int, default=5, help="rollouts per DAgger round")
+def bc_vs_dagger(task: str, hook: str, work: Path, rounds: int, episodes: int, n_eval: int,
+                 evaluate: Callable[[Path, Path, int], dict], run_args: Sequence[str] = ()) -> None:
+    """``datagen dagger`` with the training ``hook`` into ``work``, a BC store grown to the same number of
+    labelled steps, both evaluated by ``evaluate(store, checkpoint, n_eval)``; prints the table.
+    ``run_args``: env options both stores are made with (e.g. ``--noise``)."""
+    start = time.perf_counter()
+    subprocess.run([*CLI, "dagger", "-t", task, "--policy", "random", "--train", hook, "--rounds", str(rounds),
+                    "--episodes", str(episodes), "--cameras", "none", "-o", str(work / "dagger.zarr"), "--overwrite",
+                    *run_args], check=True, capture_output=True)
+    dagger_s = time.perf_counter() - start
+    dagger_steps = EpisodeStore.open(work / "dagger.zarr").n_steps
+    bc = grow_bc_store(task, work / "bc.zarr", dagger_steps, episodes, *run_args)
+    rows = {"BC": (work / "bc.zarr", bc.n_episodes, bc.n_steps),
+            f"DAgger ({rounds - 1} rounds after BC)": (work / "dagger.zarr", rounds * episodes, dagger_steps)}
+    print(f"{'data':32s} {'episodes':>8s} {'labelled steps':>14s} {'success':>9s} {'95 % CI':>12s}")
+    for name, (store, n_episodes, steps) in rows.items():
+        s = evaluate(store, work / f"{store.stem}.pt", n_eval)
+        low, high = s["success_ci95"]
+        print(f"{name:32s} {n_episodes:8d} {steps:14d} {s['successes']:4d}/{s['n']:<4d} "
+              f"{100 * low:5.1f}-{100 * high:5.1f} %", flush=True)
+    print(f"({time.perf_counter() - start:.0f} s in all, DAgger rounds {dagger_s:.0f} s, data in {work})")
+
+
+def study_args(description: str, episodes: int, prefix: str, **extra: dict) -> argparse.Namespace:
+    """The studies' command line: rollouts per round, rounds, evaluation seeds, work folder (+ ``extra``)."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--episodes", type=int, default=episodes, help="rollouts per DAgger round")
     parser.add_argument("--rounds", type=int, default=4, help="rounds, round 0 being the expert's")
     parser.add_argument("--eval", type=int, default=50, help="unseen evaluation seeds")
     parser.add_argument("--dir", type=Path, default=None)
+    for name, options in extra.items():
+        parser.add_argument(f"--{name}", **options)
     args = parser.parse_args()
-    work = args.dir or Path(tempfile.mkdtemp(prefix="dagger-peg-"))
-    work.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    subprocess.run([*CLI, "dagger", "-t", "peg_stage", "--policy", "random", "--train", f"{HERE}:train_hook",
-                    "--rounds", str(args.rounds), "--episodes", str(args.episodes), "-o", str(work / "dagger.zarr"),
-                    "--overwrite"], check=True, capture_output=True)
-    dagger_steps = EpisodeStore.open(work / "dagger.zarr").n_steps
-    bc = grow_bc_store("peg_stage", work / "bc.zarr", dagger_steps, args.episodes)
-    rows = {"BC": (work / "bc.zarr", bc.n_episodes, bc.n_steps),
-            f"DAgger ({args.rounds - 1} rounds after BC)": (work / "dagger.zarr", args.rounds * args.episodes,
-                                                           dagger_steps)}
-    print(f"{'data':32s} {'episodes':>8s} {'labelled steps':>14s} {'success':>9s} {'95 % CI':>12s}")
-    for name, (store, episodes, steps) in rows.items():
-        s = evaluate(store, work / f"{store.stem}.pt", args.eval)
-        low, high = s["success_ci95"]
-        print(f"{name:32s} {episodes:8d} {steps:14d} {s['successes']:4d}/{s['n']:<4d} "
-              f"{100 * low:5.1f}-{100 * high:5.1f} %")
-    print(f"({time.perf_counter() - start:.0f} s in all, data in {work})")
+    args.dir = args.dir or Path(tempfile.mkdtemp(prefix=prefix))
+    args.dir.mkdir(parents=True, exist_ok=True)
+    return args
+
+
+def main() -> None:
+    args = study_args(__doc__.split("\n")[0], 5, "dagger-peg-")
+    bc_vs_dagger("peg_stage", f"{HERE}:train_hook", args.dir, args.rounds, args.episodes, args.eval, evaluate)
 
 
 if __name__ == "__main__":
