@@ -69,7 +69,9 @@ def test_a_run_prints_its_plan_and_an_estimate_close_to_what_it_took(tmp_path):
     assert "that is long" not in err  # a few seconds: no quick options suggested
     estimated_time, estimated_disk = _row(result.stdout, "estimated (first episode)").split(", ")
     actual_time, actual_disk = _seconds(_row(result.stdout, "wall time")), _bytes(_row(result.stdout, "added on disk"))
-    assert actual_time / 4 < _seconds(estimated_time) < 4 * actual_time, result.stdout
+    # One first episode of a few seconds times a shared machine's load: a factor of 8 either way still
+    # catches an estimate off by an order of magnitude (a 4x window failed at load 4-5).
+    assert actual_time / 8 < _seconds(estimated_time) < 8 * actual_time, result.stdout
     assert actual_disk / 3 < _bytes(estimated_disk) < 3 * actual_disk, result.stdout
 
 
