@@ -35,7 +35,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from bench.learners.peg_stage_tool_cnn import BF16, augment, budget_progress, conv_bn, set_warmup_cosine_lr
+from bench.learners.peg_stage_tool_cnn import augment, budget_progress, conv_bn, keypoint_features, set_warmup_cosine_lr
 from bench.learners.state_chunks import Config, Normaliser, load_windows, mlp
 
 #: Depth images enter as a 4th channel in [0, 1]: metres / DEPTH_SCALE_M, clipped (0 = invalid stays 0).
@@ -84,13 +84,7 @@ class CameraEncoder(nn.Module):
         self.dim = 2 * keypoints + c
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=BF16):
-            f = self.features((x * 2.0 - 1.0).contiguous(memory_format=torch.channels_last))
-            maps = self.keypoint_maps(f)
-        maps, f = maps.float(), f.float()
-        b, k, h, w = maps.shape
-        attn = torch.softmax(maps.reshape(b, k, h * w) / self.log_temp.exp(), dim=-1)
-        return torch.cat([(attn @ self.grid).reshape(b, 2 * k), f.mean(dim=(2, 3))], 1)
+        return keypoint_features(self, x)
 
 
 class ChunkNet(nn.Module):

@@ -83,15 +83,20 @@ class ToolNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """x: (B, 3h, H, W) float in [0, 1] -> per-axis logits (B, 3, 3), aux (B, 3)."""
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=BF16):
-            f = self.features((x * 2.0 - 1.0).contiguous(memory_format=torch.channels_last))
-            maps = self.keypoint_maps(f)
-        maps, f = maps.float(), f.float()
-        b, k, h, w = maps.shape
-        attn = torch.softmax(maps.reshape(b, k, h * w) / self.log_temp.exp(), dim=-1)
-        kp = (attn @ self.grid).reshape(b, 2 * k)
-        out = self.head(torch.cat([kp, f.mean(dim=(2, 3))], 1))
+        out = self.head(keypoint_features(self, x))
         return out[:, :9].reshape(-1, 3, 3), out[:, 9:]
+
+
+def keypoint_features(net: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """``net.features`` (the conv stack) and ``net.keypoint_maps`` on ``x`` in [0, 1] -> spatial soft-argmax
+    keypoints (x, y per map over ``net.grid``, temperature ``net.log_temp``) and the mean-pooled channels."""
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=BF16):
+        f = net.features((x * 2.0 - 1.0).contiguous(memory_format=torch.channels_last))
+        maps = net.keypoint_maps(f)
+    maps, f = maps.float(), f.float()
+    b, k, h, w = maps.shape
+    attn = torch.softmax(maps.reshape(b, k, h * w) / net.log_temp.exp(), dim=-1)
+    return torch.cat([(attn @ net.grid).reshape(b, 2 * k), f.mean(dim=(2, 3))], 1)
 
 
 def plate_profiles(frames: np.ndarray) -> np.ndarray:
